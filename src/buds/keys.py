@@ -3,8 +3,7 @@
 RGB = "rgb"
 DEPTH = "depth"
 PROPRIO = "proprio"
-EE_POS = "ee_pos"
-EE_QUAT = "ee_quat"
+EE_POSE = "ee_pose"
 
 CAMERAS = ("overhead", "side", "wrist")
 ARMS = ("left", "right")
@@ -19,3 +18,39 @@ def image_key(camera: str) -> str:
 def depth_key(camera: str) -> str:
     """Dataset key of a camera's metric depth image, e.g. ``overhead_depth``."""
     return f"{camera}_{DEPTH}"
+
+
+# --- dataset layout (buds.data) -------------------------------------------------------------------------
+# Episode files follow robomimic: data/demo_N/{obs/<key>, actions, rewards, dones}, attrs num_samples;
+# data attrs env_args (JSON) and total; mask/train and mask/valid list demo names.
+DATA = "data"
+OBS = "obs"
+ACTIONS = "actions"
+REWARDS = "rewards"
+DONES = "dones"
+NUM_SAMPLES = "num_samples"
+ENV_ARGS = "env_args"
+TOTAL = "total"
+MASK = "mask"
+TRAIN = "train"
+VALID = "valid"
+DEMO_PREFIX = "demo_"
+FILE_KIND = "buds_kind"  # root attribute: one of FILE_KINDS
+FILE_KINDS = ("episodes", "keypoints", "restab")
+CODE_VERSION = "buds_version"
+# Keypoint sets: data/sample_N/{image, keypoint, depth, region, point_world, K, T_world_cam}
+SAMPLE_PREFIX = "sample_"
+IMAGE = "image"
+KEYPOINT = "keypoint"
+REGION = "region"
+POINT_WORLD = "point_world"
+INTRINSICS = "K"
+T_WORLD_CAM = "T_world_cam"
+CAMERA = "camera"
+TASK = "task"
+EPISODE = "episode"
+SEED = "seed"
+# Restab sets: data/episode_N/{<camera>_rgb (T,H,W,3), label (T,), step (T,)}
+EPISODE_PREFIX = "episode_"
+LABEL = "label"
+STEP = "step"

@@ -1,0 +1,109 @@
+"""Crash-safe appending of one finished unit (an episode or a sample) to an HDF5 file.
+
+HDF5 has no journal, so a process killed while the file is open for writing can leave it unreadable. Writers
+therefore keep the unit in progress in memory and touch the file only to append a finished unit: open in
+append mode, write the group under a temporary name, flush, rename it to its final name (an atomic link change
+inside the file), update the counters, flush and close. A kill between steps loses at most the unit being
+written; a half-written temporary group is ignored by readers and removed by the next writer.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+
+import h5py
+
+from buds import __version__, keys
+from buds.errors import DatasetError
+
+INCOMPLETE_PREFIX = "_incomplete_"
+
+
+def create_file(path: str | os.PathLike, kind: str, data_attrs: dict | None = None) -> None:
+    """Create an empty dataset file of ``kind`` (one of ``keys.FILE_KINDS``) by write-then-rename."""
+    tmp = f"{os.fspath(path)}.tmp{os.getpid()}"
+    with h5py.File(tmp, "w") as f:
+        f.attrs[keys.FILE_KIND] = kind
+        f.attrs[keys.CODE_VERSION] = __version__
+        data = f.create_group(keys.DATA)
+        data.attrs[keys.TOTAL] = 0
+        for name, value in (data_attrs or {}).items():
+            data.attrs[name] = value
+    os.replace(tmp, path)
+
+
+def open_for_append(path: str | os.PathLike, kind: str, prefix: str) -> int:
+    """Check an existing file is of ``kind``, drop incomplete groups, and return how many units it holds."""
+    try:
+        with h5py.File(path, "a") as f:
+            found = f.attrs.get(keys.FILE_KIND, "episodes")
+            if found != kind:
+                raise DatasetError(f"{path}: is a {found!r} file, not {kind!r}; choose another path")
+            data = f.require_group(keys.DATA)
+            for name in [n for n in data if n.startswith(INCOMPLETE_PREFIX)]:
+                del data[name]
+            return len([n for n in data if n.startswith(prefix)])
+    except OSError as exc:
+        raise DatasetError(
+            f"{path}: cannot be opened for appending ({exc}); run `buds data validate`"
+        ) from exc
+
+
+def append_group(
+    path: str | os.PathLike,
+    name: str,
+    write: Callable[[h5py.Group], int],
+    after: Callable[[h5py.File], None] | None = None,
+) -> None:
+    """Append group ``data/<name>`` to ``path``; ``write(group)`` fills it and returns its number of samples.
+
+    ``after(file)`` runs once the group has its final name (e.g. to rewrite the train/valid masks).
+    """
+    with h5py.File(path, "a") as f:
+        data = f[keys.DATA]
+        tmp = INCOMPLETE_PREFIX + name
+        if tmp in data:
+            del data[tmp]
+        if name in data:
+            raise DatasetError(f"{path}: group data/{name} already exists")
+        n = write(data.create_group(tmp))
+        f.flush()
+        data.move(tmp, name)
+        data.attrs[keys.TOTAL] = int(data.attrs.get(keys.TOTAL, 0)) + int(n)
+        if after is not None:
+            after(f)
+        f.flush()
+
+
+def dumps_meta(meta: dict) -> str:
+    """JSON text of a metadata dict, with a clear error if it is not JSON-serialisable."""
+    try:
+        return json.dumps(meta, sort_keys=True)
+    except TypeError as exc:
+        raise DatasetError(f"metadata must be JSON-serialisable: {exc}") from exc
+
+
+def open_dataset(path: str | os.PathLike, kind: str | None = None) -> h5py.File:
+    """Open a dataset file read-only, checking it is HDF5 with a ``data`` group (and of ``kind``, if given).
+
+    Raises:
+        DatasetError: missing, truncated/not HDF5, or of another kind.
+    """
+    if not os.path.exists(path):
+        raise DatasetError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise DatasetError(
+            f"{path}: not a readable HDF5 file ({exc}); run `buds data validate {path}`"
+        ) from exc
+    if keys.DATA not in f:
+        f.close()
+        raise DatasetError(f"{path}: has no 'data' group; not a buds/robomimic dataset")
+    found = f.attrs.get(keys.FILE_KIND, "episodes")
+    if kind is not None and found != kind:
+        f.close()
+        raise DatasetError(f"{path}: is a {found!r} file, but a {kind!r} file is needed")
+    return f

@@ -1,0 +1,156 @@
+"""Keypoint heatmap model (f^k and f^g): ResNet encoder + upsampling decoder -> one heatmap at input size.
+
+Pixel convention (DESIGN §4): a keypoint (u, v) has its origin at the top-left pixel's corner, so pixel
+(row i, column j) has its centre at (j + 0.5, i + 0.5). Targets are Gaussians with sigma = 8 px at 640 px
+width, scaled with width; the loss is binary cross-entropy; the keypoint is the heatmap's peak refined to
+sub-pixel precision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from buds.errors import ConfigError
+from buds.models.image import to_tensor
+from buds.models.resnet import ImageNormalize, ResNet
+
+PAPER_SIGMA_PX, PAPER_WIDTH_PX = 8.0, 640
+
+
+def heatmap_sigma(width_px: int) -> float:
+    """Target Gaussian sigma in pixels for images ``width_px`` wide (8 px at 640 px)."""
+    return PAPER_SIGMA_PX * width_px / PAPER_WIDTH_PX
+
+
+@dataclass(frozen=True)
+class HeatmapConfig:
+    """Architecture of :class:`KeypointHeatmapNet`. ``image_size`` is (W, H) of the model input."""
+
+    depth: int = 34
+    image_size: tuple[int, int] = (640, 480)
+    decoder_channels: tuple[int, int, int, int] = (256, 128, 64, 32)
+
+    def __post_init__(self):
+        if self.depth not in (18, 34):
+            raise ConfigError(f"HeatmapConfig.depth={self.depth}; allowed: 18 or 34")
+        if len(self.image_size) != 2 or min(self.image_size) < 32:
+            raise ConfigError(f"HeatmapConfig.image_size={self.image_size}; need (W, H) with both >= 32")
+
+    @property
+    def sigma_px(self) -> float:
+        return heatmap_sigma(self.image_size[0])
+
+
+class UpBlock(nn.Module):
+    """Upsample to the skip connection's size, concatenate, two 3x3 conv-BN-ReLU."""
+
+    def __init__(self, in_ch: int, skip_ch: int, out_ch: int):
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(in_ch + skip_ch, out_ch, 3, padding=1, bias=False),
+            nn.BatchNorm2d(out_ch),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(out_ch, out_ch, 3, padding=1, bias=False),
+            nn.BatchNorm2d(out_ch),
+            nn.ReLU(inplace=True),
+        )
+
+    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+        return self.conv(torch.cat([x, skip], dim=1))
+
+
+class KeypointHeatmapNet(nn.Module):
+    """Images (B, 3, H, W) float in [0, 255] -> heatmap logits (B, H, W) at the input size."""
+
+    def __init__(self, config: HeatmapConfig):
+        super().__init__()
+        self.config = config
+        self.normalize = ImageNormalize()
+        self.backbone = ResNet(config.depth)
+        del self.backbone.fc  # unused; keeps the state dict free of dead weights
+        c = config.decoder_channels
+        self.up = nn.ModuleList(
+            [
+                UpBlock(512, 256, c[0]),
+                UpBlock(c[0], 128, c[1]),
+                UpBlock(c[1], 64, c[2]),
+                UpBlock(c[2], 64, c[3]),
+            ]
+        )
+        self.head = nn.Sequential(
+            nn.Conv2d(c[3], c[3], 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(c[3], 1, 1)
+        )
+
+    def output_shape(self, input_shape: tuple[int, int, int]) -> tuple[int, int]:
+        """(H, W) for an input of shape (3, H, W)."""
+        return tuple(input_shape[1:])
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        stem, l1, l2, l3, l4 = self.backbone.features(self.normalize(images))
+        x = l4
+        for block, skip in zip(self.up, (l3, l2, l1, stem), strict=True):
+            x = block(x, skip)
+        x = F.interpolate(x, size=images.shape[-2:], mode="bilinear", align_corners=False)
+        return self.head(x)[:, 0]
+
+    def loss(self, images: torch.Tensor, keypoints: torch.Tensor) -> torch.Tensor:
+        """BCE between predicted heatmaps and Gaussian targets at ``keypoints`` (B, 2) (u, v) pixels."""
+        logits = self(images)
+        target = gaussian_heatmap(keypoints, logits.shape[-2:], self.config.sigma_px)
+        return F.binary_cross_entropy_with_logits(logits, target)
+
+    @torch.no_grad()
+    def predict(self, images: np.ndarray) -> np.ndarray:
+        """Runtime: uint8 images (N, H, W, 3) (or one (H, W, 3)) of any size -> keypoints (N, 2) (u, v) in
+        those images' pixels."""
+        images = np.asarray(images)
+        single = images.ndim == 3
+        images = images[None] if single else images
+        h, w = images.shape[1:3]
+        device = next(self.parameters()).device
+        x = to_tensor(images, self.config.image_size).to(device)
+        uv = heatmap_peak(self(x)).cpu().numpy()
+        uv *= np.array([w / self.config.image_size[0], h / self.config.image_size[1]], dtype=np.float32)
+        return uv[0] if single else uv
+
+
+def gaussian_heatmap(keypoints: torch.Tensor, size: tuple[int, int], sigma: float) -> torch.Tensor:
+    """Target heatmaps (B, H, W) in [0, 1], peak 1 at each keypoint (B, 2) (u, v), at pixel centres."""
+    h, w = size
+    u = torch.arange(w, device=keypoints.device, dtype=keypoints.dtype) + 0.5
+    v = torch.arange(h, device=keypoints.device, dtype=keypoints.dtype) + 0.5
+    du = (u[None, None, :] - keypoints[:, 0, None, None]) ** 2
+    dv = (v[None, :, None] - keypoints[:, 1, None, None]) ** 2
+    return torch.exp(-(du + dv) / (2 * sigma**2))
+
+
+def heatmap_peak(logits: torch.Tensor) -> torch.Tensor:
+    """Keypoints (B, 2) (u, v) from heatmap logits (B, H, W): the arg-max pixel, refined by fitting a parabola
+    to the log-probabilities of its neighbours along each axis (exact for a Gaussian peak)."""
+    b, h, w = logits.shape
+    logp = F.logsigmoid(logits.float())
+    flat = logp.flatten(1).argmax(1)
+    row, col = flat // w, flat % w
+    idx = torch.arange(b, device=logits.device)
+
+    def offset(center, minus, plus):
+        denom = minus - 2 * center + plus
+        off = torch.where(denom < 0, 0.5 * (minus - plus) / denom.clamp(max=-1e-12), torch.zeros_like(center))
+        return off.clamp(-0.5, 0.5)
+
+    c = logp[idx, row, col]
+    left = logp[idx, row, (col - 1).clamp(min=0)]
+    right = logp[idx, row, (col + 1).clamp(max=w - 1)]
+    up = logp[idx, (row - 1).clamp(min=0), col]
+    down = logp[idx, (row + 1).clamp(max=h - 1), col]
+    at_edge_u = (col == 0) | (col == w - 1)
+    at_edge_v = (row == 0) | (row == h - 1)
+    du = torch.where(at_edge_u, torch.zeros_like(c), offset(c, left, right))
+    dv = torch.where(at_edge_v, torch.zeros_like(c), offset(c, up, down))
+    return torch.stack([col.float() + 0.5 + du, row.float() + 0.5 + dv], dim=1)
