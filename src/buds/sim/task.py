@@ -1,0 +1,122 @@
+"""The task interface every simulated BUDS task implements, and the task registry.
+
+A task adds objects to the workcell (:class:`~buds.sim.workcell.TaskXml`), randomises them on reset from an
+explicit generator, turns contact and motion into task events, and reports progress and oracles. The
+environment (:class:`~buds.sim.env.BudsEnv`) owns the arms, cameras and control; a task never steps physics.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from buds.errors import ConfigError, UnknownNameError
+from buds.sim.workcell import TaskXml
+
+if TYPE_CHECKING:
+    from buds.sim.env import BudsEnv
+
+_REGISTRY: dict[str, type[Task]] = {}
+
+
+def register_task(name: str) -> Callable[[type[Task]], type[Task]]:
+    """Class decorator registering a task under its CLI name (e.g. ``"cut_vegetable"``)."""
+
+    def wrap(cls: type[Task]) -> type[Task]:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return wrap
+
+
+def task_names() -> list[str]:
+    """Names of every registered task."""
+    _import_builtin_tasks()
+    return sorted(_REGISTRY)
+
+
+def make_task(name: str, **kwargs: Any) -> Task:
+    """Instantiate a registered task by name; unknown names raise an error listing the valid ones."""
+    _import_builtin_tasks()
+    if name not in _REGISTRY:
+        raise UnknownNameError("task", name, _REGISTRY)
+    return _REGISTRY[name](**kwargs)
+
+
+def _import_builtin_tasks() -> None:
+    import buds.sim.tasks  # noqa: F401  (registers the built-in tasks)
+
+
+class Task(abc.ABC):
+    """Base class of a simulated task.
+
+    Class attributes:
+        name: registry / CLI name.
+        policy_cameras: cameras of the acting policy and the restabilizing classifier (the paper's camera table).
+        keypoint_camera: camera of the stabilizing and grasp keypoint models (overhead in the paper).
+        actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
+        stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
+        variants: object variants this task offers; ``"train"`` first.
+        max_steps: control steps (10 Hz) before an episode is truncated.
+    """
+
+    name: ClassVar[str] = ""
+    policy_cameras: ClassVar[tuple[str, ...]] = ("overhead", "side")
+    keypoint_camera: ClassVar[str] = "overhead"
+    actor_space: ClassVar[str] = "xyz"
+    stabilizer_arm: ClassVar[str] = "left"
+    actor_arm: ClassVar[str] = "right"
+    variants: ClassVar[tuple[str, ...]] = ("train",)
+    max_steps: ClassVar[int] = 300
+
+    def __init__(self, variant: str = "train"):
+        if variant not in self.variants:
+            raise UnknownNameError(f"{self.name} variant", variant, self.variants)
+        self.variant = variant
+
+    # --- model -------------------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def xml(self) -> TaskXml:
+        """The MJCF this task adds to the workcell."""
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        """Resolve names to ids once, after compilation (no name look-ups in ``step``)."""
+
+    # --- episode -----------------------------------------------------------------------------------------
+    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+        """Randomise the objects (write ``env.data.qpos``; the env calls ``mj_forward`` after)."""
+
+    def after_reset(self, env: BudsEnv) -> None:
+        """Called once the scene has settled after ``reset`` (e.g. to pre-grasp a tool)."""
+
+    def on_substep(self, env: BudsEnv) -> None:
+        """Called after every physics step when ``needs_substep`` is true (events that need 2 ms resolution)."""
+
+    needs_substep: ClassVar[bool] = False
+
+    def on_control_step(self, env: BudsEnv) -> None:
+        """Called after every 10 Hz control step: detect task events from contact and motion."""
+
+    @abc.abstractmethod
+    def progress(self, env: BudsEnv) -> float:
+        """Fraction of the task completed, in [0, 1]."""
+
+    def oracle(self, env: BudsEnv) -> dict[str, Any]:
+        """Privileged simulator knowledge for labels and failure attribution (see the tasks' docstrings)."""
+        return {}
+
+    def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
+        """Bodies the closing gripper of ``arm`` takes hold of; default: bodies touching both pads."""
+        return sorted(touching)
+
+
+def check_fraction(name: str, value: float) -> float:
+    """Validate a config fraction in [0, 1]."""
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{name}={value} outside [0, 1]")
+    return value
