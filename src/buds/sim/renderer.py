@@ -51,15 +51,28 @@ class CameraRenderer:
         """Calibration of camera ``name`` at the current state (the wrist camera moves with the arm)."""
         cid = self._ids[name]
         return CameraInfo.from_mujoco(
-            name, float(self.model.cam_fovy[cid]), data.cam_xpos[cid], data.cam_xmat[cid], self.width, self.height
+            name,
+            float(self.model.cam_fovy[cid]),
+            data.cam_xpos[cid],
+            data.cam_xmat[cid],
+            self.width,
+            self.height,
         )
 
-    def render(self, data: mujoco.MjData, name: str, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    def render(
+        self, data: mujoco.MjData, name: str, depth: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) uint8 and, if ``depth``, metric depth (H, W) float32 (0 = invalid) of one camera."""
         self._gl.make_current()
         self._camera.fixedcamid = self._ids[name]
         mujoco.mjv_updateScene(
-            self.model, data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
+            self.model,
+            data,
+            self._option,
+            self._perturb,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL.value,
+            self._scene,
         )
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
         rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from buds.errors import ConfigError, UnknownNameError
-from buds.sim.workcell import TaskXml
+from buds.sim.workcell import R_DOWN, TaskXml
 
 if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
@@ -107,12 +107,43 @@ class Task(abc.ABC):
         """Fraction of the task completed, in [0, 1]."""
 
     def oracle(self, env: BudsEnv) -> dict[str, Any]:
-        """Privileged simulator knowledge for labels and failure attribution (see the tasks' docstrings)."""
+        """Privileged simulator knowledge for labels and failure attribution.
+
+        Keys every task provides (world points (3,) in m, pixels (2,) in the keypoint camera):
+        ``stabilize_point_world`` / ``stabilize_point_px`` (the point to hold now), ``poor_point_world`` (a point
+        outside the valid region, e.g. the object's far end), ``restabilize_needed`` (bool: the current hold no
+        longer serves), ``actor_grasp_world`` / ``actor_grasp_px`` (where the actor grasps next),
+        ``actor_grasped``, ``stabilizer_grasped`` (bools), ``stabilizer_in_region`` (the held point is valid),
+        ``subtask`` (index of the current sub-goal: cut, marker, plate; 0 for Jacket Zip).
+        """
         return {}
 
     def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
         """Bodies the closing gripper of ``arm`` takes hold of; default: bodies touching both pads."""
         return sorted(touching)
+
+    # --- roles -------------------------------------------------------------------------------------------
+    def stabilizer_grasp_rot(self) -> np.ndarray:
+        """The stabilizer's fixed grasp orientation (world rotation of its TCP); default: straight down."""
+        return R_DOWN.copy()
+
+    def actor_grasp_rot(self) -> np.ndarray:
+        """The actor's fixed grasp orientation; default: straight down."""
+        return R_DOWN.copy()
+
+    def park_position(self, arm: str) -> np.ndarray:
+        """Where an arm waits when it has no role to play (the ``none`` stabilizer condition)."""
+        x = -0.42 if arm == "left" else 0.42
+        return np.array([x, 0.25, 0.35])
+
+    def make_actor_expert(self, rng: np.random.Generator, noise: float = 0.0):
+        """The task's scripted actor (:class:`~buds.sim.scripted.ActorExpert`)."""
+        raise NotImplementedError(f"task {self.name!r} has no scripted actor")
+
+    # --- oracles -----------------------------------------------------------------------------------------
+    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+        """Whether world points (N, 3) lie in the valid stabilizing region now; returns bool (N,)."""
+        return np.zeros(len(np.atleast_2d(points_world)), dtype=bool)
 
 
 def check_fraction(name: str, value: float) -> float:

@@ -1,3 +1,7 @@
-"""Built-in tasks; importing this package registers them."""
+"""Built-in tasks: every module in this package registers its task on import."""
 
-from buds.sim.tasks import empty  # noqa: F401
+import importlib
+import pkgutil
+
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
+
 from buds.sim.task import Task, register_task
 from buds.sim.workcell import TaskXml
 

@@ -1,0 +1,172 @@
+"""The role-level interface over the 14-D environment: a stabilizer that holds points, an actor that acts.
+
+The same :class:`~buds.sim.env.BudsEnv` serves BUDS and every baseline: BUDS drives it through
+:class:`Roles` (``hold`` / ``release`` / ``act``), Monolithic drives the 14-D action directly. Every control step
+goes through ``env.step`` with a 14-D action, so observers (recorders, video writers) see every step, and the
+14-D actions of scripted role motions are real bimanual demonstrations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from buds.errors import InvalidActionError
+from buds.sim.controller import MAX_DPOS_M, MAX_DROT_RAD
+from buds.sim.env import ARMS, BudsEnv
+from buds.sim.rotations import matrix_to_axis_angle
+
+APPROACH_HEIGHT_M = 0.08  # pre-grasp height above a grasp point
+GRASP_SETTLE_STEPS = 4  # control steps with the gripper closing before a grasp is judged
+
+Observer = Callable[[dict, np.ndarray, dict], None]
+
+
+@dataclass
+class MoveResult:
+    """Outcome of a scripted multi-step motion."""
+
+    success: bool
+    steps: int
+    reason: str = ""
+
+
+class Roles:
+    """Stabilizer and actor roles over a :class:`BudsEnv` (physical arms from the task's configuration).
+
+    Args:
+        env: the unwrapped environment (after ``reset``).
+        observers: called after every control step with ``(obs, action14, info)``.
+    """
+
+    def __init__(self, env: BudsEnv, observers: list[Observer] | None = None):
+        self.env = env
+        self.stabilizer = env.task.stabilizer_arm
+        self.actor = env.task.actor_arm
+        self.observers: list[Observer] = list(observers or [])
+        self.obs: dict | None = None
+        self.info: dict = {}
+        self._grip = {arm: False for arm in ARMS}
+        self.hold_point: np.ndarray | None = None
+
+    # --- primitives -------------------------------------------------------------------------------------
+    def step(self, action14: np.ndarray) -> tuple[dict, dict]:
+        """One control step with a 14-D action; notifies observers."""
+        obs, _, terminated, truncated, info = self.env.step(action14)
+        self.obs, self.info = obs, info
+        self.done = terminated or truncated
+        for observer in self.observers:
+            observer(obs, action14, info)
+        return obs, info
+
+    def _action(self, deltas: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> np.ndarray:
+        a = np.zeros(14, dtype=np.float32)
+        for k, arm in enumerate(ARMS):
+            dpos, drot = (deltas or {}).get(arm, (np.zeros(3), np.zeros(3)))
+            a[7 * k : 7 * k + 3] = dpos
+            a[7 * k + 3 : 7 * k + 6] = drot
+            a[7 * k + 6] = 1.0 if self._grip[arm] else -1.0
+        return a
+
+    def move(
+        self,
+        arm: str,
+        pos: np.ndarray,
+        rot: np.ndarray | None = None,
+        max_steps: int = 60,
+        tol_m: float = 0.002,
+    ) -> MoveResult:
+        """Move ``arm``'s TCP target to ``pos`` (and ``rot``) in straight steps; the other arm keeps still."""
+        ctl = self.env.arms[arm]
+        rot = ctl.target_rot if rot is None else rot
+        for n in range(1, max_steps + 1):
+            dpos = np.asarray(pos, float) - ctl.target_pos
+            drot = matrix_to_axis_angle(rot @ ctl.target_rot.T)
+            if np.linalg.norm(dpos) < 1e-6 and np.linalg.norm(drot) < 1e-6:
+                tcp, _ = self.env.tcp_pose(arm)
+                if np.linalg.norm(tcp - pos) < tol_m:
+                    return MoveResult(True, n - 1)
+            dpos = dpos * min(1.0, 0.999 * MAX_DPOS_M / max(np.linalg.norm(dpos), 1e-12))
+            drot = drot * min(1.0, 0.999 * MAX_DROT_RAD / max(np.linalg.norm(drot), 1e-12))
+            self.step(self._action({arm: (dpos, drot)}))
+            if self.info["arms"][arm]["unreachable"]:
+                return MoveResult(False, n, "target unreachable")
+        tcp, _ = self.env.tcp_pose(arm)
+        ok = np.linalg.norm(tcp - pos) < 5 * tol_m
+        return MoveResult(ok, max_steps, "" if ok else "did not settle")
+
+    def wait(self, steps: int = 1) -> None:
+        """Keep both arms still for ``steps`` control steps."""
+        for _ in range(steps):
+            self.step(self._action())
+
+    def grasp(self, arm: str, point: np.ndarray, rot: np.ndarray, max_steps: int = 80) -> MoveResult:
+        """Open, approach from above, descend to ``point``, close; success when something is held."""
+        self.set_gripper(arm, False)
+        above = np.asarray(point, float) + np.array([0.0, 0.0, APPROACH_HEIGHT_M])
+        first = self.move(arm, above, rot, max_steps=max_steps)
+        if not first.success:
+            return first
+        second = self.move(arm, point, rot, max_steps=max_steps)
+        self.set_gripper(arm, True)
+        self.wait(GRASP_SETTLE_STEPS)
+        steps = first.steps + second.steps + GRASP_SETTLE_STEPS
+        if not self.env.grasp.held[arm]:
+            return MoveResult(False, steps, "nothing between the pads")
+        return MoveResult(True, steps)
+
+    def set_gripper(self, arm: str, closed: bool) -> None:
+        self._grip[arm] = closed
+        if not closed:
+            self.env.grasp.release(self.env.data, arm)
+
+    # --- roles ------------------------------------------------------------------------------------------
+    def hold(self, point_world: np.ndarray) -> MoveResult:
+        """Stabilizer: grasp the scene at ``point_world`` in the task's fixed orientation and hold it still."""
+        point = np.asarray(point_world, dtype=float)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            raise InvalidActionError(f"hold point must be a finite (3,) world point, got {point_world!r}")
+        self.env.hold(self.stabilizer, False)
+        result = self.grasp(self.stabilizer, point, self.env.task.stabilizer_grasp_rot())
+        if result.success:
+            self.env.hold(self.stabilizer, True)
+            self.hold_point = point
+        return result
+
+    def release(self) -> MoveResult:
+        """Stabilizer: open, leave hold mode and lift clear."""
+        self.env.hold(self.stabilizer, False)
+        self.set_gripper(self.stabilizer, False)
+        self.hold_point = None
+        tcp, _ = self.env.tcp_pose(self.stabilizer)
+        return (
+            self.move(
+                self.stabilizer,
+                self.env.arms[self.stabilizer].target_pos + [0, 0, APPROACH_HEIGHT_M],
+                max_steps=10,
+                tol_m=0.01,
+            )
+            if tcp[2] < 0.5
+            else MoveResult(True, 0)
+        )
+
+    def park(self, arm: str) -> MoveResult:
+        """Move an arm to its parking pose, well away from the objects."""
+        return self.move(arm, self.env.task.park_position(arm), max_steps=40, tol_m=0.01)
+
+    def actor_grasp(self, point_world: np.ndarray) -> MoveResult:
+        """Actor: reach the pre-grasp above ``point_world`` and grasp (the acting policy starts from here)."""
+        return self.grasp(self.actor, np.asarray(point_world, float), self.env.task.actor_grasp_rot())
+
+    def act(self, action3: np.ndarray) -> tuple[dict, dict]:
+        """Actor: one control step in the task's 3-D action space (Δxyz in m, or Δroll/pitch/yaw in rad)."""
+        a = np.asarray(action3, dtype=np.float64)
+        if a.shape != (3,) or not np.all(np.isfinite(a)):
+            raise InvalidActionError(f"actor action must be a finite (3,) array, got shape {a.shape}: {a!r}")
+        if self.env.task.actor_space == "rpy":
+            delta = (np.zeros(3), np.clip(a, -MAX_DROT_RAD, MAX_DROT_RAD))
+        else:
+            delta = (np.clip(a, -MAX_DPOS_M, MAX_DPOS_M), np.zeros(3))
+        return self.step(self._action({self.actor: delta}))
