@@ -12,9 +12,7 @@ HELP = "check that a task needs its stabilizer: scripted actor under oracle/none
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", required=True, help="task name (see `buds render --help`)")
     p.add_argument("--variant", default="train", help="object variant (train, easy, hard, ...)")
-    p.add_argument(
-        "--start", default=None, help="start condition where the task has one (jacket_zip: clean|occluded)"
-    )
+    p.add_argument("--start", default=None, help="start condition where the task has one (jacket_zip: clean|occluded)")
     p.add_argument("--trials", type=int, default=20, help="episodes per condition")
     p.add_argument("--seed", type=int, default=0, help="first seed")
     p.add_argument("--workers", type=int, default=1, help="parallel processes")

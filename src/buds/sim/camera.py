@@ -41,9 +41,7 @@ class CameraInfo:
     height: int
 
     @classmethod
-    def from_mujoco(
-        cls, name: str, fovy_deg: float, pos: np.ndarray, xmat: np.ndarray, width: int, height: int
-    ):
+    def from_mujoco(cls, name: str, fovy_deg: float, pos: np.ndarray, xmat: np.ndarray, width: int, height: int):
         """Build from a MuJoCo camera's vertical field of view and world pose (``data.cam_xpos/xmat``)."""
         f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
         K = np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
@@ -87,14 +85,10 @@ class CameraInfo:
         """
         u, v = float(uv[0]), float(uv[1])
         if not (np.isfinite(u) and np.isfinite(v) and 0 <= u < self.width and 0 <= v < self.height):
-            raise DeprojectionError(
-                f"pixel ({u:.1f}, {v:.1f}) is outside the {self.width}x{self.height} image"
-            )
+            raise DeprojectionError(f"pixel ({u:.1f}, {v:.1f}) is outside the {self.width}x{self.height} image")
         z = float(depth_image[int(v), int(u)])
         if not np.isfinite(z) or z <= 0:
-            raise DeprojectionError(
-                f"pixel ({u:.1f}, {v:.1f}) of camera {self.name!r} has no valid depth ({z})"
-            )
+            raise DeprojectionError(f"pixel ({u:.1f}, {v:.1f}) of camera {self.name!r} has no valid depth ({z})")
         return self.deproject(np.array([[u, v]]), np.array([z]))[0]
 
     def ray(self, uv: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:

@@ -83,35 +83,23 @@ class BudsEnv(gym.Env):
         self.grasp = GraspManager(self.model)
         self.arms = {arm: ArmController(ArmKinematics(*workcell.base_pose(arm)), HOME_Q[arm]) for arm in ARMS}
         # Ids resolved once.
-        self._qadr = {
-            arm: np.array([self.model.joint(f"{arm}/{j}").qposadr[0] for j in JOINT_NAMES]) for arm in ARMS
-        }
-        self._dofadr = {
-            arm: np.array([self.model.joint(f"{arm}/{j}").dofadr[0] for j in JOINT_NAMES]) for arm in ARMS
-        }
-        self._act = {
-            arm: np.array([self.model.actuator(f"{arm}/{j}").id for j in JOINT_NAMES]) for arm in ARMS
-        }
+        self._qadr = {arm: np.array([self.model.joint(f"{arm}/{j}").qposadr[0] for j in JOINT_NAMES]) for arm in ARMS}
+        self._dofadr = {arm: np.array([self.model.joint(f"{arm}/{j}").dofadr[0] for j in JOINT_NAMES]) for arm in ARMS}
+        self._act = {arm: np.array([self.model.actuator(f"{arm}/{j}").id for j in JOINT_NAMES]) for arm in ARMS}
         self._finger_q = {
             arm: np.array([self.model.joint(f"{arm}/finger_{s}").qposadr[0] for s in "ab"]) for arm in ARMS
         }
-        self._finger_act = {
-            arm: np.array([self.model.actuator(f"{arm}/finger_{s}").id for s in "ab"]) for arm in ARMS
-        }
+        self._finger_act = {arm: np.array([self.model.actuator(f"{arm}/finger_{s}").id for s in "ab"]) for arm in ARMS}
         self._tcp = {arm: self.model.site(f"{arm}/tcp").id for arm in ARMS}
         self._gripper_closed = {arm: False for arm in ARMS}
         self._closed = False
         self.steps = 0
-        self.action_space = gym.spaces.Box(
-            -np.tile(_ACTION_HIGH, 2), np.tile(_ACTION_HIGH, 2), dtype=np.float32
-        )
+        self.action_space = gym.spaces.Box(-np.tile(_ACTION_HIGH, 2), np.tile(_ACTION_HIGH, 2), dtype=np.float32)
         spaces: dict[str, gym.Space] = {}
         for cam in self.cameras:
             spaces[f"{cam}_{RGB}"] = gym.spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8)
             if self.use_depth:
-                spaces[f"{cam}_{DEPTH}"] = gym.spaces.Box(
-                    0.0, MAX_DEPTH_M, (self.height, self.width), np.float32
-                )
+                spaces[f"{cam}_{DEPTH}"] = gym.spaces.Box(0.0, MAX_DEPTH_M, (self.height, self.width), np.float32)
         spaces[PROPRIO] = gym.spaces.Box(-7.0, 7.0, (14,), dtype=np.float32)
         spaces[EE_POSE] = gym.spaces.Box(-2.0, 2.0, (14,), dtype=np.float32)
         self.observation_space = gym.spaces.Dict(spaces)
@@ -167,9 +155,7 @@ class BudsEnv(gym.Env):
             self._closed = True
 
     # --- control used by tasks, roles and tests ------------------------------------------------------------
-    def set_arm_target(
-        self, arm: str, pos_world: np.ndarray, rot_world: np.ndarray | None = None
-    ) -> StepReport:
+    def set_arm_target(self, arm: str, pos_world: np.ndarray, rot_world: np.ndarray | None = None) -> StepReport:
         """Set an absolute TCP target for ``arm`` (reached along a linear path by the next control steps)."""
         rot = self.arms[arm].target_rot if rot_world is None else rot_world
         return self.arms[arm].set_target(np.asarray(pos_world, dtype=float), rot)
@@ -214,9 +200,7 @@ class BudsEnv(gym.Env):
         try:
             arr = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise InvalidActionError(
-                f"action must be a numeric array of shape (14,), got {type(action)}"
-            ) from exc
+            raise InvalidActionError(f"action must be a numeric array of shape (14,), got {type(action)}") from exc
         if arr.shape != (14,):
             raise InvalidActionError(
                 f"action has shape {arr.shape}, expected (14,): per arm (left, right) Δpos 3, Δrot 3, gripper 1"

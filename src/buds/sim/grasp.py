@@ -29,9 +29,7 @@ class GraspManager:
             if name.startswith("grasp/"):
                 _, arm, body = name.split("/", 2)
                 self._weld[(arm, body)] = i
-        self._pad_geoms = {
-            arm: {model.geom(f"{arm}/pad_a").id, model.geom(f"{arm}/pad_b").id} for arm in ARMS
-        }
+        self._pad_geoms = {arm: {model.geom(f"{arm}/pad_a").id, model.geom(f"{arm}/pad_b").id} for arm in ARMS}
         self._pad_a = {arm: model.geom(f"{arm}/pad_a").id for arm in ARMS}
         self._pad_b = {arm: model.geom(f"{arm}/pad_b").id for arm in ARMS}
         self._gripper_body = {arm: model.body(f"{arm}/gripper").id for arm in ARMS}

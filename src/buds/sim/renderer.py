@@ -59,9 +59,7 @@ class CameraRenderer:
             self.height,
         )
 
-    def render(
-        self, data: mujoco.MjData, name: str, depth: bool = True
-    ) -> tuple[np.ndarray, np.ndarray | None]:
+    def render(self, data: mujoco.MjData, name: str, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) uint8 and, if ``depth``, metric depth (H, W) float32 (0 = invalid) of one camera."""
         self._gl.make_current()
         self._camera.fixedcamid = self._ids[name]

@@ -61,9 +61,7 @@ class TaskXml:
     def __post_init__(self) -> None:
         unknown = set(self.tools) - set(ARMS)
         if unknown:
-            raise ConfigError(
-                f"TaskXml.tools has unknown arms {sorted(unknown)}; valid arms: {', '.join(ARMS)}"
-            )
+            raise ConfigError(f"TaskXml.tools has unknown arms {sorted(unknown)}; valid arms: {', '.join(ARMS)}")
 
 
 def base_pose(arm: str) -> tuple[np.ndarray, np.ndarray]:
@@ -150,9 +148,7 @@ def build_xml(task: TaskXml | None = None, grip: gripper.GripperConfig | None = 
         for arm in ARMS
         for body in task.graspable
     )
-    actuators = "".join(
-        ur16e.actuators_xml(f"{arm}/") + gripper.gripper_actuators_xml(f"{arm}/", grip) for arm in ARMS
-    )
+    actuators = "".join(ur16e.actuators_xml(f"{arm}/") + gripper.gripper_actuators_xml(f"{arm}/", grip) for arm in ARMS)
     option = {"timestep": str(TIMESTEP_S), "integrator": "implicitfast", **task.option}
     option_attrs = " ".join(f'{k}="{v}"' for k, v in option.items())
     finger_excludes = "".join(

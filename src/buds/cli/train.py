@@ -1,0 +1,46 @@
+"""``buds train KIND --data FILE --preset quick|paper --out DIR``: train one model; parses arguments only."""
+
+from __future__ import annotations
+
+import argparse
+
+from buds.training.config import KINDS, PRESETS
+
+NAME = "train"
+HELP = "train a keypoint, grasp, restab, acting, bc-stabilizer or monolithic model"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("kind", choices=KINDS, help="what to train")
+    parser.add_argument("--data", required=True, help="dataset file (HDF5)")
+    parser.add_argument("--preset", choices=PRESETS, default="quick", help="hyperparameters (default: quick)")
+    parser.add_argument("--out", required=True, help="run folder for checkpoint, config and metrics")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    parser.add_argument("--epochs", type=int, help="override the preset's number of epochs")
+    parser.add_argument("--batch-size", type=int, help="override the preset's batch size")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
+    parser.add_argument("--pretrained", default="", help="torchvision ResNet weights file for the backbone")
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+
+
+def main(args: argparse.Namespace) -> int:
+    from buds.training import preset_config, run
+
+    overrides = dict(
+        data=args.data,
+        out=args.out,
+        seed=args.seed,
+        resume=args.resume,
+        device=args.device,
+        pretrained=args.pretrained,
+        progress=not args.no_progress,
+    )
+    if args.epochs is not None:
+        overrides["epochs"] = args.epochs
+    if args.batch_size is not None:
+        overrides["batch_size"] = args.batch_size
+    result = run(preset_config(args.kind, args.preset, **overrides))
+    if result.metrics:
+        print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))
+    return 0

@@ -1,0 +1,155 @@
+"""The paper's image augmentations (appendix table, imgaug originally), batched with kornia, keypoint-aware.
+
+Images are float (B, 3, H, W) on the 0-255 scale; keypoints (B, 2) are (u, v) pixels with the origin at the
+top-left pixel's corner. Every random draw comes from the ``torch.Generator`` passed in; nothing global.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import kornia
+import torch
+
+from buds.errors import ConfigError
+
+Range = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Ranges sampled uniformly per image (paper appendix, Table "Image Data Augmentation Parameters")."""
+
+    linear_contrast: Range = (0.95, 1.05)
+    add: Range = (-10.0, 10.0)
+    gamma_contrast: Range = (0.95, 1.05)
+    blur_sigma: Range = (0.0, 0.6)
+    multiply_saturation: Range = (0.95, 1.05)
+    noise_std: Range = (0.0, 3.1875)  # on the 0-255 scale
+    scale: Range = (1.0, 1.2)
+    translate_fraction: Range = (-0.08, 0.08)  # of width (u) and height (v), drawn independently
+    rotate_deg: Range = (-15.0, 15.0)
+    shear_deg: Range = (-8.0, 8.0)  # along u, as imgaug's single shear value
+    cval: Range = (0.0, 20.0)  # fill value where the warp leaves the image ("constant" mode)
+    edge_probability: float = 0.5  # share of images filled by repeating the edge instead ("edge" mode)
+
+    def __post_init__(self):
+        for name in (
+            "linear_contrast",
+            "add",
+            "gamma_contrast",
+            "blur_sigma",
+            "multiply_saturation",
+            "noise_std",
+            "scale",
+            "translate_fraction",
+            "rotate_deg",
+            "shear_deg",
+            "cval",
+        ):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ConfigError(
+                    f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper"
+                )
+        if not 0 <= self.edge_probability <= 1:
+            raise ConfigError(f"AugmentConfig.edge_probability={self.edge_probability}; allowed: [0, 1]")
+        if (
+            self.blur_sigma[0] < 0
+            or self.noise_std[0] < 0
+            or self.scale[0] <= 0
+            or self.gamma_contrast[0] <= 0
+        ):
+            raise ConfigError("AugmentConfig: blur_sigma, noise_std must be >= 0; scale, gamma_contrast > 0")
+
+
+def _uniform(r: Range, n: int, g: torch.Generator) -> torch.Tensor:
+    return r[0] + (r[1] - r[0]) * torch.rand(n, generator=g, device=g.device)
+
+
+def affine_matrices(n: int, size: tuple[int, int], config: AugmentConfig, g: torch.Generator) -> torch.Tensor:
+    """Random (n, 3, 3) affine maps in corner-origin pixel coordinates, about the image centre.
+
+    p' = C T R Sh S C^-1 p: scale, shear along u, rotate, translate, with C the shift to the centre.
+    """
+    w, h = size
+    s = _uniform(config.scale, n, g)
+    sh = torch.deg2rad(_uniform(config.shear_deg, n, g))
+    rot = torch.deg2rad(_uniform(config.rotate_deg, n, g))
+    tu = _uniform(config.translate_fraction, n, g) * w
+    tv = _uniform(config.translate_fraction, n, g) * h
+    cos, sin = torch.cos(rot), torch.sin(rot)
+    lin = torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)  # R (n, 2, 2)
+    shear = torch.eye(2, device=g.device).repeat(n, 1, 1)
+    shear[:, 0, 1] = torch.tan(sh)
+    lin = lin @ shear * s[:, None, None]
+    center = torch.tensor([w / 2, h / 2], device=g.device)
+    m = torch.eye(3, device=g.device).repeat(n, 1, 1)
+    m[:, :2, :2] = lin
+    m[:, :2, 2] = center - (lin @ center) + torch.stack([tu, tv], -1)
+    return m
+
+
+def warp(images: torch.Tensor, m: torch.Tensor, cval: torch.Tensor, edge: torch.Tensor) -> torch.Tensor:
+    """Warp (B, C, H, W) by corner-origin affine maps ``m`` (B, 3, 3); fill with ``cval`` (B,) or the edge."""
+    b, c, h, w = images.shape
+    # kornia's pixel coordinates put pixel centres at integers: shift by half a pixel on both sides.
+    half = torch.eye(3, device=m.device).repeat(b, 1, 1)
+    half[:, :2, 2] = 0.5
+    m_idx = (torch.linalg.inv(half) @ m @ half)[:, :2].to(images.dtype)
+    const = kornia.geometry.transform.warp_affine(images, m_idx, (h, w), padding_mode="zeros")
+    inside = kornia.geometry.transform.warp_affine(
+        torch.ones_like(images[:, :1]), m_idx, (h, w), padding_mode="zeros"
+    )
+    const = const + (1 - inside) * cval.view(b, 1, 1, 1)
+    if not edge.any():
+        return const
+    border = kornia.geometry.transform.warp_affine(images, m_idx, (h, w), padding_mode="border")
+    return torch.where(edge.view(b, 1, 1, 1), border, const)
+
+
+def photometric(images: torch.Tensor, config: AugmentConfig, g: torch.Generator) -> torch.Tensor:
+    """LinearContrast, Add, GammaContrast, GaussianBlur, MultiplySaturation, AdditiveGaussianNoise."""
+    b = images.shape[0]
+
+    def per_image(r: Range) -> torch.Tensor:
+        return _uniform(r, b, g).to(images).view(b, 1, 1, 1)
+
+    x = 128 + per_image(config.linear_contrast) * (images - 128)
+    x = (x + per_image(config.add)).clamp(0, 255)
+    x = 255 * (x / 255) ** per_image(config.gamma_contrast)
+    sigma = _uniform(config.blur_sigma, b, g).to(images).clamp(min=1e-3)
+    x = kornia.filters.gaussian_blur2d(x, (5, 5), torch.stack([sigma, sigma], -1))
+    hsv = kornia.color.rgb_to_hsv(x / 255)
+    sat = (hsv[:, 1:2] * per_image(config.multiply_saturation)).clamp(0, 1)
+    x = kornia.color.hsv_to_rgb(torch.cat([hsv[:, :1], sat, hsv[:, 2:]], 1)) * 255
+    noise = torch.randn(x.shape, generator=g, device=g.device).to(x)
+    x = x + noise * per_image(config.noise_std)
+    return x.clamp(0, 255)
+
+
+def augment(
+    images: torch.Tensor,
+    keypoints: torch.Tensor | None,
+    generator: torch.Generator,
+    config: AugmentConfig = AugmentConfig(),
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Augment images (B, 3, H, W) in [0, 255] and move ``keypoints`` (B, 2) with them.
+
+    Returns the augmented images and the transformed keypoints (``None`` if none were given). Draws come
+    from ``generator`` (its device is where the parameters are drawn; they are moved to the images' device).
+    """
+    b, _, h, w = images.shape
+    m = affine_matrices(b, (w, h), config, generator).to(images.device)
+    cval = _uniform(config.cval, b, generator).to(images)
+    edge = (torch.rand(b, generator=generator, device=generator.device) < config.edge_probability).to(
+        images.device
+    )
+    out = photometric(warp(images, m, cval, edge), config, generator)
+    if keypoints is None:
+        return out, None
+    kp = torch.cat([keypoints, torch.ones_like(keypoints[:, :1])], 1)
+    return out, (m.to(keypoints) @ kp[:, :, None])[:, :2, 0]
+
+
+__all__ = ["AugmentConfig", "affine_matrices", "augment"]

@@ -1,0 +1,229 @@
+"""Typed training configs and the ``quick`` / ``paper`` presets of every training kind.
+
+``paper`` is the paper's appendix (ResNet-34 at 640x480, Adam lr 1e-4, weight decay 1e-4, 25 epochs for the
+keypoint/grasp/restab models; BC-RNN with batch 100, history 20, hidden 1000, lr 1e-4, weight decay 0).
+``quick`` trains on a 2-core CPU in minutes; docs/learning.md lists exactly how it deviates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+
+from buds.errors import ConfigError, UnknownNameError
+
+KINDS = ("keypoint", "grasp", "restab", "acting", "bc-stabilizer", "monolithic")
+PRESETS = ("quick", "paper")
+DEVICES = ("cpu", "cuda")
+
+
+def _check_range(cls: str, name: str, value, lo, hi=None) -> None:
+    if value is None or value < lo or (hi is not None and value > hi):
+        allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ConfigError(f"{cls}.{name}={value!r}; allowed: {allowed}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Fields every training kind shares. ``data`` is the dataset file, ``out`` the run folder."""
+
+    kind: str = "keypoint"
+    data: str = ""
+    out: str = ""
+    preset: str = "quick"
+    seed: int = 0
+    epochs: int = 10
+    batch_size: int = 16
+    lr: float = 1e-4
+    weight_decay: float = 1e-4
+    warmup_steps: int = 0
+    grad_clip: float = 0.0  # 0 = no clipping
+    device: str = "cpu"
+    resume: bool = False
+    valid_fraction: float = 0.1
+    pretrained: str = ""  # optional torchvision ResNet weights (.pth / .safetensors) for the backbones
+    progress: bool = True
+
+    def __post_init__(self):
+        name = type(self).__name__
+        if self.kind not in KINDS:
+            raise UnknownNameError("training kind", self.kind, KINDS)
+        if self.preset not in PRESETS + ("custom",):
+            raise UnknownNameError("preset", self.preset, PRESETS)
+        if self.device.split(":")[0] not in DEVICES:
+            raise ConfigError(f"{name}.device={self.device!r}; allowed: cpu, cuda, cuda:N")
+        if not self.data:
+            raise ConfigError(f"{name}.data is empty; give the dataset file (--data FILE)")
+        if not self.out:
+            raise ConfigError(f"{name}.out is empty; give the run folder (--out DIR)")
+        _check_range(name, "epochs", self.epochs, 1)
+        _check_range(name, "batch_size", self.batch_size, 1)
+        _check_range(name, "lr", self.lr, 1e-12, 1.0)
+        _check_range(name, "weight_decay", self.weight_decay, 0.0, 1.0)
+        _check_range(name, "warmup_steps", self.warmup_steps, 0)
+        _check_range(name, "grad_clip", self.grad_clip, 0.0)
+        _check_range(name, "valid_fraction", self.valid_fraction, 0.0, 0.9)
+
+    def to_json(self) -> dict:
+        return {"class": type(self).__name__, **dataclasses.asdict(self)}
+
+
+@dataclass(frozen=True)
+class ImageTrainConfig(TrainConfig):
+    """Shared by the image models (keypoint, grasp, restab). ``image_size`` is the model input (W, H)."""
+
+    depth: int = 18
+    image_size: tuple[int, int] = (128, 96)
+    augment_factor: int = 10  # each epoch sees every image this many times, freshly augmented
+
+    def __post_init__(self):
+        super().__post_init__()
+        name = type(self).__name__
+        if self.depth not in (18, 34):
+            raise ConfigError(f"{name}.depth={self.depth}; allowed: 18 or 34")
+        if len(self.image_size) != 2 or min(self.image_size) < 32:
+            raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
+        _check_range(name, "augment_factor", self.augment_factor, 0)
+
+
+@dataclass(frozen=True)
+class KeypointTrainConfig(ImageTrainConfig):
+    """Keypoint heatmap model f^k (kind ``keypoint``) or grasp model f^g (kind ``grasp``)."""
+
+
+@dataclass(frozen=True)
+class RestabTrainConfig(ImageTrainConfig):
+    """Restabilizing classifier f^r. ``cameras`` empty = every camera in the file."""
+
+    kind: str = "restab"
+    augment_factor: int = 2
+    cameras: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class BCTrainConfig(TrainConfig):
+    """BC-RNN for ``acting``, ``bc-stabilizer`` and ``monolithic``.
+
+    ``cameras`` / ``proprio_keys`` empty = every ``<camera>_rgb`` key / every other (T, D) float obs key.
+    One epoch is ``steps_per_epoch`` gradient steps (robomimic's convention), or one pass if 0.
+    """
+
+    kind: str = "acting"
+    weight_decay: float = 0.0
+    image_size: tuple[int, int] = (128, 96)
+    cameras: tuple[str, ...] = ()
+    proprio_keys: tuple[str, ...] = ()
+    seq_len: int = 20
+    rnn_hidden: int = 1000
+    rnn_layers: int = 2
+    head: str = "gmm"
+    num_modes: int = 5
+    steps_per_epoch: int = 100
+
+    def __post_init__(self):
+        super().__post_init__()
+        name = type(self).__name__
+        if self.head not in ("deterministic", "gmm"):
+            raise ConfigError(f"{name}.head={self.head!r}; allowed: deterministic, gmm")
+        if len(self.image_size) != 2 or min(self.image_size) < 32:
+            raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
+        for f in ("seq_len", "rnn_hidden", "rnn_layers", "num_modes"):
+            _check_range(name, f, getattr(self, f), 1)
+        _check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
+
+
+CONFIG_CLASSES = {
+    "keypoint": KeypointTrainConfig,
+    "grasp": KeypointTrainConfig,
+    "restab": RestabTrainConfig,
+    "acting": BCTrainConfig,
+    "bc-stabilizer": BCTrainConfig,
+    "monolithic": BCTrainConfig,
+}
+
+_IMAGE_PAPER = dict(depth=34, image_size=(640, 480), lr=1e-4, weight_decay=1e-4, epochs=25, batch_size=8)
+_IMAGE_QUICK = dict(depth=18, image_size=(128, 96), lr=1e-3, weight_decay=1e-4, epochs=8, batch_size=16)
+_BC_PAPER = dict(
+    image_size=(128, 96),
+    batch_size=100,
+    seq_len=20,
+    rnn_hidden=1000,
+    rnn_layers=2,
+    lr=1e-4,
+    weight_decay=0.0,
+    epochs=1500,
+    steps_per_epoch=100,
+)
+_BC_QUICK = dict(
+    image_size=(64, 48),
+    batch_size=16,
+    seq_len=10,
+    rnn_hidden=256,
+    rnn_layers=2,
+    lr=1e-3,
+    weight_decay=0.0,
+    epochs=10,
+    steps_per_epoch=20,
+    grad_clip=1.0,
+)
+
+PRESET_VALUES: dict[tuple[str, str], dict] = {
+    ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
+    ("keypoint", "quick"): {**_IMAGE_QUICK, "augment_factor": 10},
+    ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
+    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10},
+    ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
+    ("restab", "quick"): {**_IMAGE_QUICK, "epochs": 4, "batch_size": 32, "augment_factor": 2},
+    ("acting", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},
+    ("acting", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 5},
+    ("bc-stabilizer", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 2},
+    ("bc-stabilizer", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 2},
+    ("monolithic", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},
+    ("monolithic", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 5},
+}
+
+
+def preset_config(kind: str, preset: str, **overrides) -> TrainConfig:
+    """The typed config of ``kind`` under ``preset``, with ``overrides`` (e.g. ``data``, ``out``, ``epochs``).
+
+    Raises:
+        UnknownNameError: unknown kind or preset. ConfigError: an override out of range.
+    """
+    if kind not in KINDS:
+        raise UnknownNameError("training kind", kind, KINDS)
+    if preset not in PRESETS:
+        raise UnknownNameError("preset", preset, PRESETS)
+    cls = CONFIG_CLASSES[kind]
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise ConfigError(f"{cls.__name__} has no fields {sorted(unknown)}")
+    return cls(**{"kind": kind, "preset": preset, **PRESET_VALUES[(kind, preset)], **overrides})
+
+
+def config_from_json(d: dict) -> TrainConfig:
+    """Rebuild a config from :meth:`TrainConfig.to_json` output (lists become tuples)."""
+    d = dict(d)
+    cls_name = d.pop("class", None)
+    classes = {c.__name__: c for c in CONFIG_CLASSES.values()}
+    if cls_name not in classes:
+        raise ConfigError(f"config class {cls_name!r} unknown; expected one of {sorted(classes)}")
+    cls = classes[cls_name]
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in names})
+
+
+def dumps(config) -> str:
+    return json.dumps(config.to_json(), indent=2)
+
+
+__all__ = [
+    "BCTrainConfig",
+    "KINDS",
+    "KeypointTrainConfig",
+    "PRESETS",
+    "RestabTrainConfig",
+    "TrainConfig",
+    "config_from_json",
+    "preset_config",
+]

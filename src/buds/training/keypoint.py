@@ -1,0 +1,100 @@
+"""Train the keypoint heatmap model: f^k (kind ``keypoint``) or the grasp model f^g (kind ``grasp``).
+
+Validation (split by episode) reports ``median_px_error`` (in the stored images' pixels),
+``median_world_error_m`` (predicted pixel deprojected with the stored depth, K and T_world_cam, compared with
+``point_world``) and ``in_region_rate`` (share of predictions inside the stored valid ``region``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from buds.data.keypoints import KeypointSet, read_keypoint_set
+from buds.data.split import valid_episodes
+from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet, heatmap_peak
+from buds.training.augment import augment
+from buds.training.config import KeypointTrainConfig
+from buds.training.datasets import KeypointSamples, Repeat
+from buds.training.loop import TrainResult, fit, seeded_init
+
+
+def deproject(uv: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+    """World points (N, 3) of pixels ``uv`` (N, 2) at depths (N,): X_cam = depth * K^-1 [u, v, 1], then
+    X_world = T_world_cam X_cam. ``K`` (N, 3, 3) uses the same corner-origin pixel coordinates as (u, v)."""
+    rays = np.einsum("nij,nj->ni", np.linalg.inv(K), np.concatenate([uv, np.ones((len(uv), 1))], 1))
+    x_cam = rays * depth_m[:, None]
+    return np.einsum("nij,nj->ni", T_world_cam[:, :3, :3], x_cam) + T_world_cam[:, :3, 3]
+
+
+def keypoint_metrics(pred_uv: np.ndarray, ks: KeypointSet, idx: np.ndarray) -> dict:
+    """Validation metrics of predictions ``pred_uv`` (N, 2) for samples ``idx`` of ``ks``."""
+    true_uv = ks.keypoints[idx]
+    metrics = {"median_px_error": float(np.median(np.linalg.norm(pred_uv - true_uv, axis=1)))}
+    h, w = ks.images.shape[1:3]
+    col = np.clip(np.floor(pred_uv[:, 0]).astype(int), 0, w - 1)  # pixel j spans [j, j+1), centre j + 0.5
+    row = np.clip(np.floor(pred_uv[:, 1]).astype(int), 0, h - 1)
+    inside = (pred_uv[:, 0] >= 0) & (pred_uv[:, 0] < w) & (pred_uv[:, 1] >= 0) & (pred_uv[:, 1] < h)
+    if ks.region is not None:
+        metrics["in_region_rate"] = float(np.mean(inside & ks.region[idx, row, col]))
+    if (
+        ks.depth is not None
+        and ks.K is not None
+        and ks.T_world_cam is not None
+        and ks.point_world is not None
+    ):
+        d = ks.depth[idx, row, col]
+        valid = (d > 0) & inside
+        err = np.full(len(idx), np.nan)
+        if valid.any():
+            pw = deproject(pred_uv[valid], d[valid], ks.K[idx][valid], ks.T_world_cam[idx][valid])
+            err[valid] = np.linalg.norm(pw - ks.point_world[idx][valid], axis=1)
+        metrics["median_world_error_m"] = float(np.nanmedian(err)) if valid.any() else float("nan")
+        metrics["valid_depth_rate"] = float(valid.mean())
+    return metrics
+
+
+def split(ks: KeypointSet, valid_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the train and validation samples, split by episode."""
+    valid = valid_episodes(ks.episodes.tolist(), valid_fraction)
+    is_valid = np.isin(ks.episodes, list(valid))
+    return np.flatnonzero(~is_valid), np.flatnonzero(is_valid)
+
+
+def run(config: KeypointTrainConfig) -> TrainResult:
+    """Train on the keypoint set ``config.data``; write the run folder ``config.out``; return the result."""
+    ks = read_keypoint_set(config.data)
+    train_idx, valid_idx = split(ks, config.valid_fraction)
+    arch = HeatmapConfig(depth=config.depth, image_size=tuple(config.image_size))
+    model = seeded_init(config.seed, lambda: KeypointHeatmapNet(arch))
+    if config.pretrained:
+        model.backbone.load_pretrained(config.pretrained)
+
+    base = KeypointSamples(ks.images[train_idx], ks.keypoints[train_idx], arch.image_size)
+    train_set = Repeat(base, max(1, config.augment_factor) * len(base))
+    valid_set = KeypointSamples(ks.images[valid_idx], ks.keypoints[valid_idx], arch.image_size)
+    scale = np.array([ks.image_size[0] / arch.image_size[0], ks.image_size[1] / arch.image_size[1]])
+
+    def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
+        images, kp = batch["image"].to(device).float(), batch["keypoint"].to(device)
+        if config.augment_factor:
+            images, kp = augment(images, kp, g)
+        return {"image": images, "keypoint": kp}
+
+    def objective(m: KeypointHeatmapNet, batch: dict) -> torch.Tensor:
+        return m.loss(batch["image"], batch["keypoint"])
+
+    def evaluate(m: KeypointHeatmapNet) -> dict:
+        if len(valid_set) == 0:
+            return {}
+        device = next(m.parameters()).device
+        preds, losses = [], []
+        for start in range(0, len(valid_set), 32):
+            images = valid_set.images[start : start + 32].to(device).float()
+            kp = valid_set.keypoints[start : start + 32].to(device)
+            losses.append(m.loss(images, kp).item() * len(images))
+            preds.append(heatmap_peak(m(images)).cpu().numpy())
+        pred_uv = np.concatenate(preds) * scale
+        return {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx)}
+
+    return fit(model, train_set, objective, evaluate, config, prepare)

@@ -1,0 +1,191 @@
+"""The training loop shared by every kind, readable top to bottom (nanoGPT style).
+
+A training kind supplies the model, its training set, a ``objective(model, batch) -> loss`` and an
+``evaluate(model) -> metrics`` on the validation split; this loop does the rest: seeding, DDP, Adam, the LR
+schedule, tqdm, ``metrics.csv``/``metrics.json`` and checkpoints (``--resume`` continues from them).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from tqdm import tqdm
+
+from buds.training import checkpoint
+from buds.training.config import TrainConfig
+from buds.training.distributed import (
+    DistInfo,
+    all_mean,
+    barrier,
+    broadcast_buffers,
+    device_for,
+    init_distributed,
+)
+
+
+@dataclass
+class TrainResult:
+    """What ``run`` returns: final validation metrics and the trained model (in eval mode)."""
+
+    metrics: dict
+    model: nn.Module
+    out: Path
+
+
+def learning_rate(step: int, base_lr: float, warmup_steps: int, total_steps: int) -> float:
+    """Linear warm-up for ``warmup_steps``, then constant (the paper trains at a constant Adam lr)."""
+    if warmup_steps and step < warmup_steps:
+        return base_lr * (step + 1) / warmup_steps
+    return base_lr
+
+
+def epoch_generator(
+    seed: int, epoch: int, stream: int, device: torch.device | str = "cpu"
+) -> torch.Generator:
+    """A generator for one epoch and purpose (shuffling, augmentation), so a resumed run draws the same."""
+    g = torch.Generator(device=device)
+    g.manual_seed((seed * 1_000_003 + epoch * 7919 + stream) % (2**63))
+    return g
+
+
+def seeded_init(seed: int, build: Callable[[], nn.Module]) -> nn.Module:
+    """Build a model with weights drawn from ``seed`` without touching the caller's global RNG state."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return build()
+
+
+class Objective(nn.Module):
+    """Wraps ``objective(model, batch)`` as a module so DDP's forward hooks see it (gradient all-reduce)."""
+
+    def __init__(self, model: nn.Module, objective: Callable[[nn.Module, dict], torch.Tensor]):
+        super().__init__()
+        self.model, self.objective = model, objective
+
+    def forward(self, batch: dict) -> torch.Tensor:
+        return self.objective(self.model, batch)
+
+
+def fit(
+    model: nn.Module,
+    train_set: Dataset,
+    objective: Callable[[nn.Module, dict], torch.Tensor],
+    evaluate: Callable[[nn.Module], dict],
+    config: TrainConfig,
+    prepare: Callable[[dict, torch.device, torch.Generator], dict],
+    dist_info: DistInfo | None = None,
+) -> TrainResult:
+    """Train ``model`` on ``train_set`` for ``config.epochs`` epochs; see the module docstring.
+
+    ``prepare(batch, device, generator)`` moves a collated batch to the device and augments it.
+    """
+    info = dist_info or init_distributed(config.device)
+    device = device_for(config.device, info)
+    out = Path(config.out)
+    if info.is_main:
+        out.mkdir(parents=True, exist_ok=True)
+    model.to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+
+    start_epoch, step = 0, 0
+    if config.resume and (out / checkpoint.TRAIN_STATE_FILE).exists():
+        checkpoint.load_weights(out, model)
+        state = checkpoint.load_train_state(out, optimizer)
+        start_epoch, step = state["epoch"], state["step"]
+    elif config.resume:
+        print(f"buds train: nothing to resume in {out}; starting from scratch")
+    if info.is_main and start_epoch == 0:
+        (out / "metrics.csv").unlink(missing_ok=True)
+
+    objective_module = Objective(model, objective)
+    if info.enabled:
+        objective_module = DistributedDataParallel(
+            objective_module, device_ids=[device.index] if device.index is not None else None
+        )
+    steps_per_epoch = math.ceil(len(train_set) / (config.batch_size * info.world_size))
+    total_steps = steps_per_epoch * config.epochs
+    metrics: dict = {}
+
+    for epoch in range(start_epoch, config.epochs):
+        shuffle = epoch_generator(config.seed, epoch, 0)
+        if info.enabled:
+            sampler = DistributedSampler(
+                train_set, info.world_size, info.rank, shuffle=True, seed=config.seed
+            )
+            sampler.set_epoch(epoch)
+            loader = DataLoader(train_set, config.batch_size, sampler=sampler, drop_last=False)
+        else:
+            loader = DataLoader(train_set, config.batch_size, shuffle=True, generator=shuffle)
+        aug = epoch_generator(config.seed, epoch, 1 + info.rank, device)
+
+        model.train()
+        losses = []
+        bar = tqdm(
+            loader,
+            desc=f"{config.kind} epoch {epoch + 1}/{config.epochs}",
+            disable=not (info.is_main and config.progress),
+            leave=False,
+        )
+        for batch in bar:
+            lr = learning_rate(step, config.lr, config.warmup_steps, total_steps)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            loss = objective_module(prepare(batch, device, aug))
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if config.grad_clip:
+                nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+            optimizer.step()
+            step += 1
+            losses.append(loss.item())
+            bar.set_postfix(loss=f"{losses[-1]:.4f}")
+        train_loss = all_mean(sum(losses) / max(len(losses), 1), info)
+        broadcast_buffers(model, info)
+
+        if info.is_main:
+            model.eval()
+            with torch.no_grad():
+                metrics = evaluate(model)
+            row = {"epoch": epoch + 1, "step": step, "lr": lr, "train_loss": train_loss, **metrics}
+            _append_csv(out / "metrics.csv", row)
+            print(
+                f"{config.kind} epoch {epoch + 1}/{config.epochs}: "
+                + ", ".join(
+                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                    for k, v in row.items()
+                    if k != "epoch"
+                )
+            )
+            checkpoint.save_checkpoint(out, model, config)
+            checkpoint.save_train_state(out, optimizer, {"epoch": epoch + 1, "step": step})
+        barrier(info)
+
+    if info.is_main:
+        if not metrics:  # resumed a finished run: report the stored metrics
+            metrics = (
+                json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
+            )
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    model.eval()
+    return TrainResult(metrics=metrics, model=model, out=out)
+
+
+def _append_csv(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+        f.flush()
+        os.fsync(f.fileno())
