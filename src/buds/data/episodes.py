@@ -81,8 +81,7 @@ class EpisodeWriter:
             first_obs, first_action = self._steps[0][0], self._steps[0][1]
             if obs.keys() != first_obs.keys():
                 raise DatasetError(
-                    f"step {len(self._steps)}: obs keys {sorted(obs)} differ from the episode's "
-                    f"{sorted(first_obs)}"
+                    f"step {len(self._steps)}: obs keys {sorted(obs)} differ from the episode's {sorted(first_obs)}"
                 )
             for k, v in obs.items():
                 if v.shape != first_obs[k].shape or v.dtype != first_obs[k].dtype:
@@ -91,9 +90,7 @@ class EpisodeWriter:
                         f"the episode started with {first_obs[k].dtype}{first_obs[k].shape}"
                     )
             if action.shape != first_action.shape:
-                raise DatasetError(
-                    f"step {len(self._steps)}: action shape {action.shape} != {first_action.shape}"
-                )
+                raise DatasetError(f"step {len(self._steps)}: action shape {action.shape} != {first_action.shape}")
         self._steps.append((obs, action, float(reward), bool(done)))
 
     def end_episode(self, extra_attrs: dict | None = None) -> int:
@@ -181,8 +178,7 @@ def read_split(path: str | os.PathLike) -> tuple[list[str], list[str]]:
         if keys.MASK not in f:
             return names, []
         split = [
-            [s.decode() for s in f[keys.MASK][k][()]] if k in f[keys.MASK] else []
-            for k in (keys.TRAIN, keys.VALID)
+            [s.decode() for s in f[keys.MASK][k][()]] if k in f[keys.MASK] else [] for k in (keys.TRAIN, keys.VALID)
         ]
         return split[0], split[1]
 

@@ -46,9 +46,7 @@ def open_for_append(path: str | os.PathLike, kind: str, prefix: str) -> int:
                 del data[name]
             return len([n for n in data if n.startswith(prefix)])
     except OSError as exc:
-        raise DatasetError(
-            f"{path}: cannot be opened for appending ({exc}); run `buds data validate`"
-        ) from exc
+        raise DatasetError(f"{path}: cannot be opened for appending ({exc}); run `buds data validate`") from exc
 
 
 def append_group(
@@ -96,9 +94,7 @@ def open_dataset(path: str | os.PathLike, kind: str | None = None) -> h5py.File:
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
-        raise DatasetError(
-            f"{path}: not a readable HDF5 file ({exc}); run `buds data validate {path}`"
-        ) from exc
+        raise DatasetError(f"{path}: not a readable HDF5 file ({exc}); run `buds data validate {path}`") from exc
     if keys.DATA not in f:
         f.close()
         raise DatasetError(f"{path}: has no 'data' group; not a buds/robomimic dataset")

@@ -94,9 +94,7 @@ class KeypointSetWriter:
         def write(group: h5py.Group) -> int:
             for name, value in fields.items():
                 group.create_dataset(name, data=value)
-            group.attrs.update(
-                {keys.CAMERA: camera, keys.TASK: task, keys.EPISODE: int(episode), keys.SEED: int(seed)}
-            )
+            group.attrs.update({keys.CAMERA: camera, keys.TASK: task, keys.EPISODE: int(episode), keys.SEED: int(seed)})
             return 1
 
         index = self._num_samples
@@ -144,17 +142,13 @@ def read_keypoint_set(path: str | os.PathLike) -> KeypointSet:
     """
     with open_dataset(path, "keypoints") as f:
         data = f[keys.DATA]
-        names = sorted(
-            (n for n in data if n.startswith(keys.SAMPLE_PREFIX)), key=lambda n: int(n.split("_")[-1])
-        )
+        names = sorted((n for n in data if n.startswith(keys.SAMPLE_PREFIX)), key=lambda n: int(n.split("_")[-1]))
         if not names:
             raise DatasetError(f"{path}: keypoint set has no samples")
         groups = [data[n] for n in names]
         shapes = {g[keys.IMAGE].shape for g in groups}
         if len(shapes) > 1:
-            raise DatasetError(
-                f"{path}: images have different shapes {sorted(shapes)}; write one size per file"
-            )
+            raise DatasetError(f"{path}: images have different shapes {sorted(shapes)}; write one size per file")
         optional = {
             name: np.stack([g[name][()] for g in groups]) if all(name in g for g in groups) else None
             for name in OPTIONAL_FIELDS

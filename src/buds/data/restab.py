@@ -24,9 +24,7 @@ from buds.errors import DatasetError
 class RestabSetWriter:
     """Buffers one rollout's labelled images and appends it as ``data/episode_N`` on ``end_episode``."""
 
-    def __init__(
-        self, path: str | os.PathLike, cameras: tuple[str, ...] | list[str], meta: dict | None = None
-    ):
+    def __init__(self, path: str | os.PathLike, cameras: tuple[str, ...] | list[str], meta: dict | None = None):
         """Args: path: HDF5 file (created or appended to); cameras: names whose images each step carries."""
         self.path = os.fspath(path)
         self.cameras = tuple(cameras)
@@ -114,9 +112,7 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
     with open_dataset(path, "restab") as f:
         data = f[keys.DATA]
         cameras = list(cameras or json.loads(data.attrs.get("cameras", "[]")))
-        names = sorted(
-            (n for n in data if n.startswith(keys.EPISODE_PREFIX)), key=lambda n: int(n.split("_")[-1])
-        )
+        names = sorted((n for n in data if n.startswith(keys.EPISODE_PREFIX)), key=lambda n: int(n.split("_")[-1]))
         if not names:
             raise DatasetError(f"{path}: restab set has no episodes")
         images: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
@@ -125,9 +121,7 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
             g = data[name]
             for cam in cameras:
                 if keys.image_key(cam) not in g:
-                    raise DatasetError(
-                        f"{path}: data/{name} has no {keys.image_key(cam)}; it has {sorted(g)}"
-                    )
+                    raise DatasetError(f"{path}: data/{name} has no {keys.image_key(cam)}; it has {sorted(g)}")
                 images[cam].append(g[keys.image_key(cam)][()])
             labels.append(g[keys.LABEL][()])
             steps.append(g[keys.STEP][()])

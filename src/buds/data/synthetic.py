@@ -37,10 +37,8 @@ def intrinsics(size: tuple[int, int]) -> np.ndarray:
     return np.array([[w, 0, w / 2], [0, w, h / 2], [0, 0, 1]], dtype=np.float32)
 
 
-def write_keypoint_set(
-    path: str | os.PathLike, n: int = 24, size=(64, 48), seed: int = 0, per_episode: int = 2
-):
-    """``n`` images with a red disk whose centre is the keypoint; depth 1 m everywhere, camera at the origin."""
+def write_keypoint_set(path: str | os.PathLike, n: int = 24, size=(64, 48), seed: int = 0, per_episode: int = 2):
+    """``n`` images with a red disk centred on the keypoint; depth 1 m everywhere, camera at the origin."""
     rng = np.random.default_rng(seed)
     w, h = size
     K = intrinsics(size)
@@ -66,9 +64,7 @@ def write_keypoint_set(
     return path
 
 
-def write_restab_set(
-    path: str | os.PathLike, episodes: int = 6, steps: int = 10, size=(64, 48), seed: int = 0
-):
+def write_restab_set(path: str | os.PathLike, episodes: int = 6, steps: int = 10, size=(64, 48), seed: int = 0):
     """Rollouts of a disk moving left to right; label 1 once it passes the middle. Cameras overhead, side."""
     rng = np.random.default_rng(seed)
     w, h = size
@@ -107,7 +103,7 @@ def write_episodes(
                     obs[keys.image_key(cam)] = disk_image(
                         rng, size, [to_px(pos), to_px(target)], [(220, 30, 30), (30, 220, 30)], w / 12
                     )[0]
-                obs[keys.EE_POS] = np.array([pos[0], pos[1], 0.0], np.float32)
+                obs[keys.EE_POSE] = np.array([pos[0], pos[1], 0.0], np.float32)
                 delta = (target - pos) / 3
                 action = np.zeros(action_dim, np.float32)
                 action[:2] = delta

@@ -111,9 +111,7 @@ class _Checker:
         for name in demos:
             total += self.demo(data[name], f"data/{name}")
         if int(data.attrs.get(keys.TOTAL, -1)) != total:
-            self.add(
-                "data", f"attribute total={data.attrs.get(keys.TOTAL)} but the demos hold {total} samples"
-            )
+            self.add("data", f"attribute total={data.attrs.get(keys.TOTAL)} but the demos hold {total} samples")
         if keys.MASK in f:
             seen: dict[str, str] = {}
             for split in f[keys.MASK]:

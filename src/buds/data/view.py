@@ -47,9 +47,7 @@ def contact_sheet(images: list[np.ndarray], columns: int = 8) -> np.ndarray:
     return sheet
 
 
-def view(
-    path: str | os.PathLike, out_dir: str | os.PathLike, max_images: int = 64, episode: int = 0
-) -> list[str]:
+def view(path: str | os.PathLike, out_dir: str | os.PathLike, max_images: int = 64, episode: int = 0) -> list[str]:
     """Write contact sheets (for episode files also an mp4 of one episode) to ``out_dir``; return paths."""
     os.makedirs(out_dir, exist_ok=True)
     with open_dataset(path) as f:
@@ -57,10 +55,7 @@ def view(
     written = []
     if kind == "keypoints":
         ks = read_keypoint_set(path)
-        tiles = [
-            draw_cross(im, *kp)
-            for im, kp in zip(ks.images[:max_images], ks.keypoints[:max_images], strict=True)
-        ]
+        tiles = [draw_cross(im, *kp) for im, kp in zip(ks.images[:max_images], ks.keypoints[:max_images], strict=True)]
         written.append(_save(contact_sheet(tiles), out_dir, "keypoints.png"))
     elif kind == "restab":
         rs = read_restab_set(path)
@@ -80,9 +75,7 @@ def view(
             return written
         frames = np.concatenate([ep.obs[k] for k in rgb_keys], axis=2)  # cameras side by side
         idx = np.linspace(0, len(frames) - 1, min(max_images, len(frames))).astype(int)
-        written.append(
-            _save(contact_sheet([frames[i] for i in idx], columns=4), out_dir, f"{name}_sheet.png")
-        )
+        written.append(_save(contact_sheet([frames[i] for i in idx], columns=4), out_dir, f"{name}_sheet.png"))
         video = os.path.join(out_dir, f"{name}.mp4")
         pad = [(0, 0), (0, frames.shape[1] % 2), (0, frames.shape[2] % 2), (0, 0)]  # even sizes for H.264
         imageio.mimwrite(video, np.pad(frames, pad), fps=10, macro_block_size=1)

@@ -31,7 +31,7 @@ class BCRNNConfig:
     """Architecture of :class:`BCRNN`. ``image_size`` is (W, H); ``proprio_keys`` concatenate in order."""
 
     cameras: tuple[str, ...] = ("overhead", "wrist")
-    proprio_keys: tuple[str, ...] = (keys.EE_POS,)
+    proprio_keys: tuple[str, ...] = (keys.EE_POSE,)
     proprio_dim: int = 3
     action_dim: int = 3
     image_size: tuple[int, int] = (128, 96)
@@ -87,9 +87,7 @@ class BCRNN(nn.Module):
         self.config = config
         c = config
         self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp) for cam in c.cameras})
-        self.rnn = nn.LSTM(
-            c.feature_dim * len(c.cameras) + c.proprio_dim, c.rnn_hidden, c.rnn_layers, batch_first=True
-        )
+        self.rnn = nn.LSTM(c.feature_dim * len(c.cameras) + c.proprio_dim, c.rnn_hidden, c.rnn_layers, batch_first=True)
         out = c.action_dim if c.head == "deterministic" else c.num_modes * (2 * c.action_dim + 1)
         self.decoder = nn.Linear(c.rnn_hidden, out)
         self.register_buffer("action_min", -torch.ones(c.action_dim))
@@ -126,9 +124,7 @@ class BCRNN(nn.Module):
         """Returns (head output, new hidden). Head output: normalised actions (B, T, A) for the deterministic
         head, or the GMM's (means (B,T,K,A), stds (B,T,K,A), logits (B,T,K))."""
         b, t = proprio.shape[:2]
-        feats = [
-            self.encoders[cam](images[cam].flatten(0, 1)).reshape(b, t, -1) for cam in self.config.cameras
-        ]
+        feats = [self.encoders[cam](images[cam].flatten(0, 1)).reshape(b, t, -1) for cam in self.config.cameras]
         feats.append((proprio - self.proprio_mean) / self.proprio_std)
         out, hidden = self.rnn(torch.cat(feats, dim=-1), hidden)
         raw = self.decoder(out)

@@ -83,9 +83,7 @@ class KeypointHeatmapNet(nn.Module):
                 UpBlock(c[2], 64, c[3]),
             ]
         )
-        self.head = nn.Sequential(
-            nn.Conv2d(c[3], c[3], 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(c[3], 1, 1)
-        )
+        self.head = nn.Sequential(nn.Conv2d(c[3], c[3], 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(c[3], 1, 1))
 
     def output_shape(self, input_shape: tuple[int, int, int]) -> tuple[int, int]:
         """(H, W) for an input of shape (3, H, W)."""

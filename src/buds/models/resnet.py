@@ -29,9 +29,7 @@ class BasicBlock(nn.Module):
         self.bn2 = nn.BatchNorm2d(out_ch)
         self.downsample = None
         if stride != 1 or in_ch != out_ch:
-            self.downsample = nn.Sequential(
-                nn.Conv2d(in_ch, out_ch, 1, stride, bias=False), nn.BatchNorm2d(out_ch)
-            )
+            self.downsample = nn.Sequential(nn.Conv2d(in_ch, out_ch, 1, stride, bias=False), nn.BatchNorm2d(out_ch))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         identity = x if self.downsample is None else self.downsample(x)
@@ -58,9 +56,7 @@ class ResNet(nn.Module):
         in_ch = 64
         for i, (n_blocks, width) in enumerate(zip(BLOCKS[depth], WIDTHS, strict=True)):
             stride = 1 if i == 0 else 2
-            blocks = [BasicBlock(in_ch, width, stride)] + [
-                BasicBlock(width, width) for _ in range(n_blocks - 1)
-            ]
+            blocks = [BasicBlock(in_ch, width, stride)] + [BasicBlock(width, width) for _ in range(n_blocks - 1)]
             setattr(self, f"layer{i + 1}", nn.Sequential(*blocks))
             in_ch = width
         self.avgpool = nn.AdaptiveAvgPool2d(1)

@@ -49,17 +49,10 @@ class AugmentConfig:
         ):
             lo, hi = getattr(self, name)
             if lo > hi:
-                raise ConfigError(
-                    f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper"
-                )
+                raise ConfigError(f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper")
         if not 0 <= self.edge_probability <= 1:
             raise ConfigError(f"AugmentConfig.edge_probability={self.edge_probability}; allowed: [0, 1]")
-        if (
-            self.blur_sigma[0] < 0
-            or self.noise_std[0] < 0
-            or self.scale[0] <= 0
-            or self.gamma_contrast[0] <= 0
-        ):
+        if self.blur_sigma[0] < 0 or self.noise_std[0] < 0 or self.scale[0] <= 0 or self.gamma_contrast[0] <= 0:
             raise ConfigError("AugmentConfig: blur_sigma, noise_std must be >= 0; scale, gamma_contrast > 0")
 
 
@@ -98,9 +91,7 @@ def warp(images: torch.Tensor, m: torch.Tensor, cval: torch.Tensor, edge: torch.
     half[:, :2, 2] = 0.5
     m_idx = (torch.linalg.inv(half) @ m @ half)[:, :2].to(images.dtype)
     const = kornia.geometry.transform.warp_affine(images, m_idx, (h, w), padding_mode="zeros")
-    inside = kornia.geometry.transform.warp_affine(
-        torch.ones_like(images[:, :1]), m_idx, (h, w), padding_mode="zeros"
-    )
+    inside = kornia.geometry.transform.warp_affine(torch.ones_like(images[:, :1]), m_idx, (h, w), padding_mode="zeros")
     const = const + (1 - inside) * cval.view(b, 1, 1, 1)
     if not edge.any():
         return const
@@ -142,9 +133,7 @@ def augment(
     b, _, h, w = images.shape
     m = affine_matrices(b, (w, h), config, generator).to(images.device)
     cval = _uniform(config.cval, b, generator).to(images)
-    edge = (torch.rand(b, generator=generator, device=generator.device) < config.edge_probability).to(
-        images.device
-    )
+    edge = (torch.rand(b, generator=generator, device=generator.device) < config.edge_probability).to(images.device)
     out = photometric(warp(images, m, cval, edge), config, generator)
     if keypoints is None:
         return out, None

@@ -24,9 +24,7 @@ def infer_keys(ep: Episode) -> tuple[tuple[str, ...], tuple[str, ...]]:
     proprio = tuple(
         k
         for k in sorted(ep.obs)
-        if ep.obs[k].ndim == 2
-        and np.issubdtype(ep.obs[k].dtype, np.floating)
-        and not k.endswith("_" + keys.DEPTH)
+        if ep.obs[k].ndim == 2 and np.issubdtype(ep.obs[k].dtype, np.floating) and not k.endswith("_" + keys.DEPTH)
     )
     return cameras, proprio
 

@@ -50,9 +50,7 @@ def _write_json(path: Path, obj: dict) -> None:
     _atomic(path, lambda p: p.write_text(json.dumps(obj, indent=2)))
 
 
-def save_checkpoint(
-    out: str | os.PathLike, model: nn.Module, train_config, extra: dict | None = None
-) -> None:
+def save_checkpoint(out: str | os.PathLike, model: nn.Module, train_config, extra: dict | None = None) -> None:
     """Write ``model.safetensors`` and ``config.json`` into ``out`` (each by write-then-rename)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

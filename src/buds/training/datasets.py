@@ -43,9 +43,7 @@ class KeypointSamples(Dataset):
     def __init__(self, images: np.ndarray, keypoints: np.ndarray, size: tuple[int, int]):
         h, w = images.shape[1:3]
         self.images = _chw(images, size)
-        self.keypoints = torch.as_tensor(
-            keypoints * np.array([size[0] / w, size[1] / h]), dtype=torch.float32
-        )
+        self.keypoints = torch.as_tensor(keypoints * np.array([size[0] / w, size[1] / h]), dtype=torch.float32)
 
     def __len__(self) -> int:
         return len(self.images)

@@ -37,12 +37,7 @@ def keypoint_metrics(pred_uv: np.ndarray, ks: KeypointSet, idx: np.ndarray) -> d
     inside = (pred_uv[:, 0] >= 0) & (pred_uv[:, 0] < w) & (pred_uv[:, 1] >= 0) & (pred_uv[:, 1] < h)
     if ks.region is not None:
         metrics["in_region_rate"] = float(np.mean(inside & ks.region[idx, row, col]))
-    if (
-        ks.depth is not None
-        and ks.K is not None
-        and ks.T_world_cam is not None
-        and ks.point_world is not None
-    ):
+    if ks.depth is not None and ks.K is not None and ks.T_world_cam is not None and ks.point_world is not None:
         d = ks.depth[idx, row, col]
         valid = (d > 0) & inside
         err = np.full(len(idx), np.nan)

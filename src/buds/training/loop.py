@@ -49,9 +49,7 @@ def learning_rate(step: int, base_lr: float, warmup_steps: int, total_steps: int
     return base_lr
 
 
-def epoch_generator(
-    seed: int, epoch: int, stream: int, device: torch.device | str = "cpu"
-) -> torch.Generator:
+def epoch_generator(seed: int, epoch: int, stream: int, device: torch.device | str = "cpu") -> torch.Generator:
     """A generator for one epoch and purpose (shuffling, augmentation), so a resumed run draws the same."""
     g = torch.Generator(device=device)
     g.manual_seed((seed * 1_000_003 + epoch * 7919 + stream) % (2**63))
@@ -119,9 +117,7 @@ def fit(
     for epoch in range(start_epoch, config.epochs):
         shuffle = epoch_generator(config.seed, epoch, 0)
         if info.enabled:
-            sampler = DistributedSampler(
-                train_set, info.world_size, info.rank, shuffle=True, seed=config.seed
-            )
+            sampler = DistributedSampler(train_set, info.world_size, info.rank, shuffle=True, seed=config.seed)
             sampler.set_epoch(epoch)
             loader = DataLoader(train_set, config.batch_size, sampler=sampler, drop_last=False)
         else:
@@ -161,9 +157,7 @@ def fit(
             print(
                 f"{config.kind} epoch {epoch + 1}/{config.epochs}: "
                 + ", ".join(
-                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                    for k, v in row.items()
-                    if k != "epoch"
+                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"
                 )
             )
             checkpoint.save_checkpoint(out, model, config)
@@ -172,9 +166,7 @@ def fit(
 
     if info.is_main:
         if not metrics:  # resumed a finished run: report the stored metrics
-            metrics = (
-                json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
-            )
+            metrics = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     model.eval()
     return TrainResult(metrics=metrics, model=model, out=out)

@@ -44,9 +44,7 @@ def run(config: RestabTrainConfig) -> TrainResult:
         model.backbone.load_pretrained(config.pretrained)
 
     def subset(mask: np.ndarray) -> RestabSamples:
-        return RestabSamples(
-            {c: v[mask] for c, v in rs.images.items()}, rs.labels[mask], cameras, arch.image_size
-        )
+        return RestabSamples({c: v[mask] for c, v in rs.images.items()}, rs.labels[mask], cameras, arch.image_size)
 
     base, valid_set = subset(~is_valid), subset(is_valid)
     train_set = Repeat(base, max(1, config.augment_factor) * len(base))
