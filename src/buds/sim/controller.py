@@ -88,16 +88,20 @@ class ArmController:
                 self._hold_integral *= HOLD_MAX_CORRECTION_M / norm
             pos = pos + self._hold_integral
         result = self.kin.solve(self.q_cmd, pos, rot, max_iters=8)
-        self.q_cmd = result.q
-        if fraction >= 1.0:
-            report.pos_err_m = result.pos_err_m
-            report.rot_err_rad = result.rot_err_rad
-            if not result.converged(pos_tol_m=2e-3, rot_tol_rad=np.deg2rad(1.0)):
-                # Unreachable: keep what the IK achieved as the target so the command never runs away.
-                report.unreachable = True
-                self.target_pos, self.target_rot = self.kin.forward(result.q)
-                if self.holding:
-                    self.target_pos = self.target_pos - self._hold_integral
+        if not result.converged(pos_tol_m=1e-3, rot_tol_rad=np.deg2rad(0.5)):
+            result = self.kin.solve(result.q, pos, rot, max_iters=40)  # a big step: give it more iterations
+        if result.converged(pos_tol_m=2e-3, rot_tol_rad=np.deg2rad(1.0)):
+            self.q_cmd = result.q
+        else:
+            # Unreachable: stop at the last reachable waypoint and make it the target, so the command never
+            # runs away; the residual is reported.
+            report.unreachable = True
+            self.target_pos, self.target_rot = self.kin.forward(self.q_cmd)
+            self._start_pos, self._start_rot = self.target_pos.copy(), self.target_rot.copy()
+            if self.holding:
+                self.target_pos = self.target_pos - self._hold_integral
+        report.pos_err_m = max(report.pos_err_m, result.pos_err_m)
+        report.rot_err_rad = max(report.rot_err_rad, result.rot_err_rad)
         return self.q_cmd
 
 

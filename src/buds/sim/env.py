@@ -81,7 +81,9 @@ class BudsEnv(gym.Env):
         self.renderer = CameraRenderer(self.model, self.width, self.height, render_cameras)
         self.cameras = tuple(cameras)
         self.grasp = GraspManager(self.model)
-        self.arms = {arm: ArmController(ArmKinematics(*workcell.base_pose(arm)), HOME_Q[arm]) for arm in ARMS}
+        self.arms = {
+            arm: ArmController(ArmKinematics(*workcell.base_pose(arm), q_home=HOME_Q[arm]), HOME_Q[arm]) for arm in ARMS
+        }
         # Ids resolved once.
         self._qadr = {arm: np.array([self.model.joint(f"{arm}/{j}").qposadr[0] for j in JOINT_NAMES]) for arm in ARMS}
         self._dofadr = {arm: np.array([self.model.joint(f"{arm}/{j}").dofadr[0] for j in JOINT_NAMES]) for arm in ARMS}

@@ -20,6 +20,7 @@ from buds.sim.rotations import matrix_to_axis_angle
 
 APPROACH_HEIGHT_M = 0.08  # pre-grasp height above a grasp point
 GRASP_SETTLE_STEPS = 4  # control steps with the gripper closing before a grasp is judged
+CARRY_MAX_STEPS = 60  # control steps a carrying stabilizer may take to reach its carry pose
 
 Observer = Callable[[dict, np.ndarray, dict], None]
 
@@ -48,7 +49,8 @@ class Roles:
         self.observers: list[Observer] = list(observers or [])
         self.obs: dict | None = None
         self.info: dict = {}
-        self._grip = {arm: False for arm in ARMS}
+        # An arm that already holds something (a task's pre-grasp) keeps its gripper closed.
+        self._grip = {arm: bool(env.grasp.held[arm]) for arm in ARMS}
         self.hold_point: np.ndarray | None = None
 
     # --- primitives -------------------------------------------------------------------------------------
@@ -129,17 +131,32 @@ class Roles:
         if point.shape != (3,) or not np.all(np.isfinite(point)):
             raise InvalidActionError(f"hold point must be a finite (3,) world point, got {point_world!r}")
         self.env.hold(self.stabilizer, False)
-        result = self.grasp(self.stabilizer, point, self.env.task.stabilizer_grasp_rot())
+        if self.env.task.stabilizer_carries:
+            result = self._carry_to(point)
+        else:
+            result = self.grasp(self.stabilizer, point, self.env.task.stabilizer_grasp_rot())
         if result.success:
             self.env.hold(self.stabilizer, True)
             self.hold_point = point
         return result
 
+    def _carry_to(self, point: np.ndarray) -> MoveResult:
+        """Stabilizer of a ``stabilizer_carries`` task: bring the object it holds to the point's carry pose."""
+        if not self.env.grasp.held[self.stabilizer]:
+            return MoveResult(False, 0, "stabilizer holds nothing to carry")
+        pos, rot = self.env.task.carry_pose(point)
+        result = self.move(self.stabilizer, pos, rot, max_steps=CARRY_MAX_STEPS)
+        if result.success and not self.env.grasp.held[self.stabilizer]:
+            return MoveResult(False, result.steps, "dropped the carried object")
+        return result
+
     def release(self) -> MoveResult:
-        """Stabilizer: open, leave hold mode and lift clear."""
+        """Stabilizer: open, leave hold mode and lift clear (a carrying stabilizer only leaves hold mode)."""
         self.env.hold(self.stabilizer, False)
-        self.set_gripper(self.stabilizer, False)
         self.hold_point = None
+        if self.env.task.stabilizer_carries:
+            return MoveResult(True, 0)
+        self.set_gripper(self.stabilizer, False)
         tcp, _ = self.env.tcp_pose(self.stabilizer)
         return (
             self.move(
@@ -153,7 +170,17 @@ class Roles:
         )
 
     def park(self, arm: str) -> MoveResult:
-        """Move an arm to its parking pose, well away from the objects."""
+        """Move an arm to its parking pose, well away from the objects.
+
+        A carrying stabilizer (``Task.stabilizer_carries``) that parks plays no role: it lets go of what it
+        holds and backs off along its approach axis before parking.
+        """
+        if arm == self.stabilizer and self.env.task.stabilizer_carries and self.env.grasp.held[arm]:
+            self.env.hold(arm, False)
+            self.set_gripper(arm, False)
+            self.wait(GRASP_SETTLE_STEPS)
+            ctl = self.env.arms[arm]
+            self.move(arm, ctl.target_pos - APPROACH_HEIGHT_M * ctl.target_rot[:, 2], max_steps=10, tol_m=0.01)
         return self.move(arm, self.env.task.park_position(arm), max_steps=40, tol_m=0.01)
 
     def actor_grasp(self, point_world: np.ndarray) -> MoveResult:

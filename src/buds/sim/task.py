@@ -123,6 +123,18 @@ class Task(abc.ABC):
         return sorted(touching)
 
     # --- roles -------------------------------------------------------------------------------------------
+    stabilizer_carries: ClassVar[bool] = False
+    """The stabilizer starts with the object grasped (``after_reset``) and stabilizes by carrying it to the point
+    and holding it still there, instead of grasping the scene at the point (Pepper Grinder). ``Roles.hold`` then
+    moves to :meth:`carry_pose`, ``Roles.release`` keeps the gripper closed, and parking lets go first."""
+
+    def carry_pose(self, point_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stabilizer TCP pose (position (3,), rotation (3, 3)) holding the carried object at a stabilizing point.
+
+        Only used when ``stabilizer_carries``; default: the TCP at the point, in the stabilizer's grasp orientation.
+        """
+        return np.asarray(point_world, dtype=float).copy(), self.stabilizer_grasp_rot()
+
     def stabilizer_grasp_rot(self) -> np.ndarray:
         """The stabilizer's fixed grasp orientation (world rotation of its TCP); default: straight down."""
         return R_DOWN.copy()

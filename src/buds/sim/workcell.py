@@ -5,7 +5,8 @@ two UR16e arms on a vertical stand behind the table, 0.3 m apart, each base tilt
 the table top spans x ∈ [-0.55, 0.55], y ∈ [0.1, 0.95] at z = 0. Cameras: ``overhead`` (looking straight down,
 image right = +x, image up = +y), ``side`` (front of the table, angled down) and ``wrist`` (on the actor's gripper).
 Physics: 2 ms step, implicit-fast integration. Lights cast no shadows: software-rendered shadow maps triple
-the cost of a camera image (20 vs 7 ms at 160×120 here). Arm links are visual only (no collisions); fingertip pads, the
+the cost of a camera image (20 vs 7 ms at 160×120 here). No multisampling: MSAA resolves depth from an
+off-centre sample, which biased depth on slanted surfaces by ~1.3 mm. Arm links are visual only (no collisions); fingertip pads, the
 table and the task's objects collide.
 """
 
@@ -159,7 +160,7 @@ def build_xml(task: TaskXml | None = None, grip: gripper.GripperConfig | None = 
     return f"""<mujoco model="buds_workcell">
   <compiler angle="radian" autolimits="true"/>
   <option {option_attrs}/>
-  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="1024"/>
+  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="1024" offsamples="0"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/></visual>
   <default>
     <default class="arm_geom"><geom contype="0" conaffinity="0" group="1"/></default>
