@@ -12,8 +12,8 @@ import buds  # noqa: F401  (registers the environments)
 from buds.cli.main import main as cli
 from buds.errors import BudsError, InvalidActionError
 from buds.sim.env import BudsEnv
-from buds.sim.rotations import axis_angle_to_matrix, rotation_angle
 from buds.sim.roles import Roles
+from buds.sim.rotations import axis_angle_to_matrix, rotation_angle
 from buds.sim.workcell import R_DOWN
 
 
