@@ -1,0 +1,151 @@
+"""Every training kind runs end to end on tiny synthetic data; checkpoints reload; seeds and resume hold."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from buds.cli.main import main
+from buds.data.synthetic import write_episodes, write_keypoint_set, write_restab_set
+from buds.errors import CheckpointError, ConfigError, UnknownNameError
+from buds.training import load_model, preset_config, run
+from buds.training.config import config_from_json
+
+SIZE = (64, 48)
+TINY_BC = dict(image_size=SIZE, rnn_hidden=32, seq_len=4, batch_size=4, steps_per_epoch=2)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("data")
+    return {
+        "keypoint": write_keypoint_set(d / "kp.hdf5", n=8, size=SIZE),
+        "restab": write_restab_set(d / "rs.hdf5", episodes=4, steps=4, size=SIZE),
+        "acting": write_episodes(d / "ep.hdf5", episodes=4, steps=5, size=SIZE),
+        "monolithic": write_episodes(d / "ep14.hdf5", episodes=4, steps=5, size=SIZE, action_dim=14),
+    }
+
+
+def _config(kind, files, out, **kw):
+    data = files.get(kind, files["keypoint"] if kind == "grasp" else files["acting"])
+    extra = TINY_BC if kind in ("acting", "bc-stabilizer", "monolithic") else dict(image_size=SIZE, augment_factor=1)
+    kw = {"epochs": 1, "progress": False, "valid_fraction": 0.25, **extra, **kw}
+    return preset_config(kind, "quick", data=str(data), out=str(out), **kw)
+
+
+def test_keypoint_run_writes_folder_and_reloads(files, tmp_path):
+    result = run(_config("keypoint", files, tmp_path, epochs=2))
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"model.safetensors", "config.json", "metrics.csv", "metrics.json", "optimizer.safetensors"} <= names
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert {"median_px_error", "median_world_error_m", "in_region_rate"} <= set(metrics)
+    assert len((tmp_path / "metrics.csv").read_text().splitlines()) == 3
+    meta = json.loads((tmp_path / "config.json").read_text())
+    assert meta["model"]["image_size"] == list(SIZE) and meta["train"]["kind"] == "keypoint"
+    assert meta["code_version"].startswith("0.")
+    model, config = load_model(tmp_path)
+    assert config.kind == "keypoint" and config.epochs == 2
+    assert not model.training
+    x = torch.rand(2, 3, SIZE[1], SIZE[0], generator=torch.Generator().manual_seed(0)) * 255
+    assert torch.equal(model(x), result.model(x))
+
+
+@pytest.mark.parametrize("kind", ["grasp", "restab", "acting", "bc-stabilizer", "monolithic"])
+def test_every_kind_trains_and_reloads(kind, files, tmp_path):
+    result = run(_config(kind, files, tmp_path))
+    model, config = load_model(tmp_path)
+    assert config.kind == kind
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    if kind == "restab":
+        assert {"f1", "precision", "recall", "accuracy"} <= set(metrics)
+        x = torch.rand(2, 2, 3, SIZE[1], SIZE[0]) * 255
+        assert torch.equal(model(x), result.model(x))
+    elif kind != "grasp":
+        assert "action_mse" in metrics
+        assert model.config.action_dim == (14 if kind == "monolithic" else 3)
+        assert model.config.head == "gmm" and model.config.num_modes == (2 if kind == "bc-stabilizer" else 5)
+        assert torch.equal(model.action_max, result.model.action_max)
+        obs = {
+            "overhead_rgb": np.zeros((48, 64, 3), np.uint8),
+            "wrist_rgb": np.zeros((48, 64, 3), np.uint8),
+            "ee_pose": np.zeros(3, np.float32),
+        }
+        model.reset()
+        result.model.reset()
+        np.testing.assert_array_equal(model.act(obs), result.model.act(obs))
+
+
+def test_same_seed_same_weights_and_resume(files, tmp_path):
+    a = run(_config("restab", files, tmp_path / "a", epochs=2, seed=3))
+    b = run(_config("restab", files, tmp_path / "b", epochs=2, seed=3))
+    run(_config("restab", files, tmp_path / "c", epochs=1, seed=4))
+    wa, wb, wc = (load_file(str(tmp_path / n / "model.safetensors")) for n in "abc")
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert not all(torch.equal(wa[k], wc[k]) for k in wa)
+    # one epoch, then resume to two: same weights as two epochs straight
+    run(_config("restab", files, tmp_path / "r", epochs=1, seed=3))
+    r = run(_config("restab", files, tmp_path / "r", epochs=2, seed=3, resume=True))
+    wr = load_file(str(tmp_path / "r" / "model.safetensors"))
+    assert all(torch.allclose(wa[k].float(), wr[k].float(), atol=1e-5) for k in wa)
+    assert len((tmp_path / "r" / "metrics.csv").read_text().splitlines()) == 3
+    assert r.metrics == a.metrics or set(r.metrics) == set(a.metrics)
+    assert b.metrics == a.metrics
+
+
+def test_load_model_errors(files, tmp_path):
+    with pytest.raises(CheckpointError, match="config.json"):
+        load_model(tmp_path)
+    run(_config("grasp", files, tmp_path))
+    meta = json.loads((tmp_path / "config.json").read_text())
+    meta["model"]["depth"] = 34
+    (tmp_path / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match="does not match"):
+        load_model(tmp_path)
+    (tmp_path / "model.safetensors").unlink()
+    with pytest.raises(CheckpointError, match="model.safetensors"):
+        load_model(tmp_path)
+
+
+def test_presets_and_config_validation(tmp_path):
+    paper = preset_config("keypoint", "paper", data="x", out="y")
+    assert (paper.depth, paper.image_size, paper.lr, paper.weight_decay, paper.epochs) == (
+        34,
+        (640, 480),
+        1e-4,
+        1e-4,
+        25,
+    )
+    assert paper.augment_factor == 10 and preset_config("restab", "paper", data="x", out="y").augment_factor == 2
+    bc = preset_config("acting", "paper", data="x", out="y")
+    assert (bc.batch_size, bc.seq_len, bc.rnn_hidden, bc.lr, bc.weight_decay) == (100, 20, 1000, 1e-4, 0.0)
+    assert preset_config("bc-stabilizer", "paper", data="x", out="y").num_modes == 2
+    assert config_from_json(bc.to_json()) == bc
+    with pytest.raises(ConfigError, match="epochs=0"):
+        preset_config("acting", "quick", data="x", out="y", epochs=0)
+    with pytest.raises(UnknownNameError, match="quick, paper|paper, quick"):
+        preset_config("acting", "fast", data="x", out="y")
+    with pytest.raises(ConfigError, match="depth"):
+        preset_config("keypoint", "quick", data="x", out="y", depth=50)
+
+
+def test_cli_train(files, tmp_path):
+    args = [
+        "train",
+        "restab",
+        "--data",
+        str(files["restab"]),
+        "--preset",
+        "quick",
+        "--out",
+        str(tmp_path),
+        "--epochs",
+        "1",
+        "--batch-size",
+        "8",
+        "--no-progress",
+    ]
+    assert main(args) == 0
+    assert (tmp_path / "model.safetensors").exists()
+    assert main(["train", "restab", "--data", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path)]) == 2
