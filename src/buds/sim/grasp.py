@@ -61,13 +61,15 @@ class GraspManager:
         for body in bodies:
             eq = self._weld[(arm, body)]
             b = self.model.body(body).id
-            # Weld data: anchor (3), relative pose of body1 in body2's frame: pos (3), quat (4), torque scale.
-            R2 = data.xmat[b].reshape(3, 3)
-            rel_pos = R2.T @ (data.xpos[g] - data.xpos[b])
+            # Weld data: anchor (3), pose of body2 (the object) in body1's (the gripper's) frame: pos (3),
+            # quat (4), torque scale. (The reverse, body1 in body2's frame, only works for grasps whose relative
+            # rotation is its own inverse, such as R_DOWN on an object that is not yawed.)
+            R1 = data.xmat[g].reshape(3, 3)
+            rel_pos = R1.T @ (data.xpos[b] - data.xpos[g])
             q_rel = np.empty(4)
-            q2_inv = np.empty(4)
-            mujoco.mju_negQuat(q2_inv, data.xquat[b])
-            mujoco.mju_mulQuat(q_rel, q2_inv, data.xquat[g])
+            q1_inv = np.empty(4)
+            mujoco.mju_negQuat(q1_inv, data.xquat[g])
+            mujoco.mju_mulQuat(q_rel, q1_inv, data.xquat[b])
             self.model.eq_data[eq, 0:3] = 0.0
             self.model.eq_data[eq, 3:6] = rel_pos
             self.model.eq_data[eq, 6:10] = q_rel

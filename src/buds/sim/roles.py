@@ -52,6 +52,10 @@ class Roles:
         # An arm that already holds something (a task's pre-grasp) keeps its gripper closed.
         self._grip = {arm: bool(env.grasp.held[arm]) for arm in ARMS}
         self.hold_point: np.ndarray | None = None
+        self.done = False
+        # What the arms are doing, for observers (recorders label steps by it): "idle", "stabilize" (the
+        # stabilizer moving to a point and grasping), "release", "park", "actor_grasp", "act".
+        self.phase = "idle"
 
     # --- primitives -------------------------------------------------------------------------------------
     def step(self, action14: np.ndarray) -> tuple[dict, dict]:
@@ -131,6 +135,7 @@ class Roles:
         if point.shape != (3,) or not np.all(np.isfinite(point)):
             raise InvalidActionError(f"hold point must be a finite (3,) world point, got {point_world!r}")
         self.env.hold(self.stabilizer, False)
+        self.phase = "stabilize"
         if self.env.task.stabilizer_carries:
             result = self._carry_to(point)
         else:
@@ -152,6 +157,7 @@ class Roles:
 
     def release(self) -> MoveResult:
         """Stabilizer: open, leave hold mode and lift clear (a carrying stabilizer only leaves hold mode)."""
+        self.phase = "release"
         self.env.hold(self.stabilizer, False)
         self.hold_point = None
         if self.env.task.stabilizer_carries:
@@ -175,6 +181,7 @@ class Roles:
         A carrying stabilizer (``Task.stabilizer_carries``) that parks plays no role: it lets go of what it
         holds and backs off along its approach axis before parking.
         """
+        self.phase = "park"
         if arm == self.stabilizer and self.env.task.stabilizer_carries and self.env.grasp.held[arm]:
             self.env.hold(arm, False)
             self.set_gripper(arm, False)
@@ -185,6 +192,7 @@ class Roles:
 
     def actor_grasp(self, point_world: np.ndarray) -> MoveResult:
         """Actor: reach the pre-grasp above ``point_world`` and grasp (the acting policy starts from here)."""
+        self.phase = "actor_grasp"
         return self.grasp(self.actor, np.asarray(point_world, float), self.env.task.actor_grasp_rot())
 
     def act(self, action3: np.ndarray) -> tuple[dict, dict]:
@@ -192,6 +200,7 @@ class Roles:
         a = np.asarray(action3, dtype=np.float64)
         if a.shape != (3,) or not np.all(np.isfinite(a)):
             raise InvalidActionError(f"actor action must be a finite (3,) array, got shape {a.shape}: {a!r}")
+        self.phase = "act"
         if self.env.task.actor_space == "rpy":
             delta = (np.zeros(3), np.clip(a, -MAX_DROT_RAD, MAX_DROT_RAD))
         else:

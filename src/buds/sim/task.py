@@ -63,6 +63,7 @@ class Task(abc.ABC):
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
         max_steps: control steps (10 Hz) before an episode is truncated.
+        num_subtasks: sub-goals the progress metric counts (3 cuts, markers, plates); 1 for a continuous task.
     """
 
     name: ClassVar[str] = ""
@@ -73,6 +74,7 @@ class Task(abc.ABC):
     actor_arm: ClassVar[str] = "right"
     variants: ClassVar[tuple[str, ...]] = ("train",)
     max_steps: ClassVar[int] = 300
+    num_subtasks: ClassVar[int] = 1  # sub-goals in the progress metric (cuts, markers, plates); 1 = continuous
 
     def __init__(self, variant: str = "train"):
         if variant not in self.variants:
