@@ -149,6 +149,11 @@ class Roles:
         """Stabilizer of a ``stabilizer_carries`` task: bring the object it holds to the point's carry pose."""
         if not self.env.grasp.held[self.stabilizer]:
             return MoveResult(False, 0, "stabilizer holds nothing to carry")
+        if self.env.grasp.held[self.actor]:
+            # The actor lets go first: carrying what it holds would close a chain through both arms.
+            self.set_gripper(self.actor, False)
+            tcp, _ = self.env.tcp_pose(self.actor)
+            self.move(self.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02)
         pos, rot = self.env.task.carry_pose(point)
         result = self.move(self.stabilizer, pos, rot, max_steps=CARRY_MAX_STEPS)
         if result.success and not self.env.grasp.held[self.stabilizer]:

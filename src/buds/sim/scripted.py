@@ -96,6 +96,7 @@ def run_scripted_episode(
             roles.release()
             held = roles.hold(stabilize_point_for(condition, oracle))
             result.restabilizations += 1
+            grasp_tries = 0  # a new stabilizing point starts a new acting segment
             result.events.append(f"restabilize {'ok' if held.success else 'failed: ' + held.reason}")
             if not held.success:
                 break

@@ -10,7 +10,7 @@ nothing holds turns along with the top (the table resists ≈ 0.03 N·m) and gri
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
 # Stabilizer grasp: approach along world +x (from the left arm's side), fingers closing along world y.
 R_SIDE = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-PLATE_COLOURS = {"yellow": "0.95 0.80 0.12 1", "pink": "0.95 0.45 0.68 1", "blue": "0.18 0.38 0.92 1"}
+PLATE_COLOURS = {"yellow": "0.95 0.80 0.12 1", "pink": "0.92 0.30 0.62 1", "blue": "0.18 0.38 0.92 1"}
 PLATE_ORDER = ("yellow", "pink", "blue")
 PLATE_RADIUS_M = 0.055
 PLATE_HALF_THICKNESS_M = 0.004
@@ -116,7 +116,7 @@ class PepperGrinder(Task):
     observation  ``overhead_rgb``/``side_rgb`` (+ depth) at the env's resolution, ``proprio`` (14,), ``ee_pose`` (14,)
     action       actor: Δ(roll, pitch, yaw) of its TCP (world axis-angle, rad, ≤ 0.3 per step); 14-D env action
     stabilizing  the centre of the next plate in colour order (carry the grinder there and hold it still)
-    restabilize  after each plate is ground, once the actor has let go of the top
+    restabilize  after each plate is ground (the actor lets go of the top before the grinder is carried on)
     success      progress = plates ground in order / 3; a plate is ground when the top has turned 2 full turns
                  relative to the body (|Δ hinge angle| summed, either direction) while the grinder is upright with
                  its axis within 3.5 cm of the plate centre and its bottom ≤ 10 cm above the plate
@@ -132,7 +132,7 @@ class PepperGrinder(Task):
     max_steps = 360
     stabilizer_carries = True
 
-    n_plates: ClassVar[int] = len(PLATE_ORDER)
+    num_subtasks = len(PLATE_ORDER)
 
     def __init__(self, variant: str = "train"):
         super().__init__(variant)
@@ -145,7 +145,7 @@ class PepperGrinder(Task):
         plates = "".join(
             f'<body name="plate_{c}" mocap="true" pos="{0.1 * k} 0.8 {PLATE_HALF_THICKNESS_M}">'
             f'<geom type="cylinder" size="{PLATE_RADIUS_M} {PLATE_HALF_THICKNESS_M}" rgba="{rgba}" class="object"/>'
-            f'<geom type="cylinder" size="{PLATE_RADIUS_M * 0.55} 0.0005" pos="0 0 {PLATE_HALF_THICKNESS_M}" '
+            f'<geom type="cylinder" size="{PLATE_RADIUS_M * 0.4} 0.0005" pos="0 0 {PLATE_HALF_THICKNESS_M}" '
             'rgba="0.97 0.97 0.95 1" class="visual"/>'
             "</body>"
             for k, (c, rgba) in enumerate(PLATE_COLOURS.items())
@@ -186,7 +186,7 @@ class PepperGrinder(Task):
     def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
         start = np.array([rng.uniform(*GRINDER_START.x), rng.uniform(*GRINDER_START.y)])
         plates: list[np.ndarray] = []
-        while len(plates) < self.n_plates:  # rejection sampling: plates apart from each other and the grinder
+        while len(plates) < self.num_subtasks:  # rejection sampling: plates apart from each other and the grinder
             p = np.array([rng.uniform(*PLATE_REGION.x), rng.uniform(*PLATE_REGION.y)])
             if np.linalg.norm(p - start) >= START_SPACING_M and all(
                 np.linalg.norm(p - q) >= PLATE_SPACING_M for q in plates
@@ -220,7 +220,7 @@ class PepperGrinder(Task):
         angle = float(env.data.qpos[self._twist_q])
         turned = abs(angle - self._last_angle)
         self._last_angle = angle
-        if self._next < self.n_plates and self._over_plate(env, self._next):
+        if self._next < self.num_subtasks and self._over_plate(env, self._next):
             self._ground_rad += turned
             if self._ground_rad >= GRIND_RAD:
                 self._next += 1
@@ -230,7 +230,7 @@ class PepperGrinder(Task):
             self._release_pending = False
 
     def progress(self, env: BudsEnv) -> float:
-        return self._next / self.n_plates
+        return self._next / self.num_subtasks
 
     # --- state -------------------------------------------------------------------------------------------
     def _over_plate(self, env: BudsEnv, k: int) -> bool:
@@ -268,20 +268,20 @@ class PepperGrinder(Task):
 
     # --- oracles -----------------------------------------------------------------------------------------
     def oracle(self, env: BudsEnv) -> dict[str, Any]:
-        k = min(self._next, self.n_plates - 1)
+        k = min(self._next, self.num_subtasks - 1)
         stab = self.plate_point(k)
-        poor = self.plate_point((k + 2) % self.n_plates)  # the wrong plate: grinding there does not count
+        poor = self.plate_point((k + 2) % self.num_subtasks)  # the wrong plate: grinding there does not count
         grasp = self.knob_centre(env)
         cam = self._overhead_camera(env)
         px, _ = cam.project(np.stack([stab, grasp]))
         actor_grasped = self._actor_grasped(env)
         stab_grasped = "grinder" in env.grasp.held[self.stabilizer_arm]
-        over_next = self._next < self.n_plates and self._over_plate(env, self._next)
+        over_next = self._next < self.num_subtasks and self._over_plate(env, self._next)
         return {
             "stabilize_point_world": stab,
             "stabilize_point_px": px[0],
             "poor_point_world": poor,
-            "restabilize_needed": bool(0 < self._next < self.n_plates and not over_next and not actor_grasped),
+            "restabilize_needed": bool(0 < self._next < self.num_subtasks and not over_next),
             "actor_grasp_world": grasp,
             "actor_grasp_px": px[1],
             "actor_grasped": actor_grasped,
@@ -293,7 +293,7 @@ class PepperGrinder(Task):
 
     def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points_world, float))
-        k = min(self._next, self.n_plates - 1)
+        k = min(self._next, self.num_subtasks - 1)
         return np.hypot(pts[:, 0] - self.plate_xy[k, 0], pts[:, 1] - self.plate_xy[k, 1]) < COUNT_RADIUS_M
 
     # --- roles -------------------------------------------------------------------------------------------

@@ -1,0 +1,191 @@
+"""Pepper Grinder: the stabilizer must carry the grinder over each plate in order; grinding follows the hinge."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import buds  # noqa: F401  (registers the environments)
+from buds.sim.env import BudsEnv
+from buds.sim.roles import Roles
+from buds.sim.scripted import run_scripted_episode
+from buds.sim.tasks.pepper_grinder import GRINDERS, PepperGrinder
+
+MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
+
+
+def _env(variant: str = "train") -> BudsEnv:
+    return BudsEnv("pepper_grinder", variant=variant, cameras=(), depth=False)
+
+
+def _episode(condition: str, seed: int, variant: str = "train", observers=None):
+    env = _env(variant)
+    try:
+        env.reset(seed=seed)
+        expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919))
+        return run_scripted_episode(env, condition, expert, observers=observers)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_oracle_grinds_all_three_plates(seed):
+    result = _episode("oracle", seed)
+    assert result.progress >= 0.95, result
+    assert result.restabilizations == 2
+
+
+@pytest.mark.parametrize("condition", ["none", "poor"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_a_good_hold_nothing_counts(condition, seed):
+    assert _episode(condition, seed).progress <= 0.30
+
+
+def test_without_restabilizing_only_the_first_plate_counts():
+    assert _episode("no_restab", 2).progress == pytest.approx(1 / 3)
+
+
+def test_a_free_grinder_turns_with_its_top():
+    """Nothing holds the body (condition ``none``): the actor's twist turns the whole grinder, not the top on it."""
+    env = _env()
+    env.reset(seed=3)
+    task: PepperGrinder = env.task
+    roles = Roles(env)
+    roles.park(roles.stabilizer)
+    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    expert = task.make_actor_expert(np.random.default_rng(0))
+    expert.reset(env)
+    body_turn = hinge_turn = 0.0
+    prev_body = np.arctan2(env.data.xmat[task._body][3], env.data.xmat[task._body][0])
+    prev_hinge = float(env.data.qpos[task._twist_q])
+    for _ in range(8):  # one stroke of the twist
+        roles.act(expert.action(env))
+        body = np.arctan2(env.data.xmat[task._body][3], env.data.xmat[task._body][0])
+        body_turn += abs(np.angle(np.exp(1j * (body - prev_body))))
+        hinge_turn += abs(float(env.data.qpos[task._twist_q]) - prev_hinge)
+        prev_body, prev_hinge = body, float(env.data.qpos[task._twist_q])
+    env.close()
+    assert body_turn > 1.5, body_turn
+    assert hinge_turn < 0.25 * body_turn, (hinge_turn, body_turn)
+
+
+def test_held_grinder_stays_put_while_the_top_turns():
+    env = _env()
+    env.reset(seed=5)
+    task: PepperGrinder = env.task
+    roles = Roles(env)
+    assert roles.hold(task.oracle(env)["stabilize_point_world"]).success
+    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    expert = task.make_actor_expert(np.random.default_rng(0))
+    expert.reset(env)
+    start = env.data.xpos[task._body].copy()
+    hinge0 = float(env.data.qpos[task._twist_q])
+    for _ in range(8):
+        roles.act(expert.action(env))
+    moved = np.linalg.norm(env.data.xpos[task._body] - start)
+    turned = abs(float(env.data.qpos[task._twist_q]) - hinge0)
+    env.close()
+    assert moved < 0.002, moved
+    assert turned > 1.5, turned
+
+
+def test_oracle_keys_and_region():
+    env = _env()
+    env.reset(seed=0)
+    oracle = env.task.oracle(env)
+    for key in (
+        "stabilize_point_world",
+        "stabilize_point_px",
+        "poor_point_world",
+        "restabilize_needed",
+        "actor_grasp_world",
+        "actor_grasp_px",
+        "actor_grasped",
+        "stabilizer_grasped",
+        "stabilizer_in_region",
+        "subtask",
+        "actor_release",
+    ):
+        assert key in oracle, key
+    assert oracle["stabilizer_grasped"] and not oracle["actor_grasped"] and oracle["subtask"] == 0
+    points = np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]])
+    assert env.task.in_stabilize_region(env, points).tolist() == [True, False]
+    # The pixel oracle agrees with the overhead camera the renderer would use.
+    cam = BudsEnv("pepper_grinder", cameras=("overhead",), depth=False)
+    cam.reset(seed=0)
+    uv, _ = cam.camera("overhead").project(oracle["stabilize_point_world"])
+    np.testing.assert_allclose(uv[0], oracle["stabilize_point_px"], atol=1e-6)
+    cam.close()
+    env.close()
+
+
+def test_progress_bounded_and_nothing_teleports():
+    env = _env()
+    env.reset(seed=6)
+    task: PepperGrinder = env.task
+    bodies = [task._body, task._top]
+    prev = env.data.xpos[bodies].copy()
+    worst = [0.0]
+    progress = []
+
+    def observe(obs, action, info):
+        nonlocal prev
+        now = env.data.xpos[bodies].copy()
+        worst[0] = max(worst[0], float(np.linalg.norm(now - prev, axis=1).max()))
+        prev = now
+        progress.append(info["progress"])
+
+    expert = task.make_actor_expert(np.random.default_rng(0))
+    run_scripted_episode(env, "oracle", expert, observers=[observe])
+    env.close()
+    assert worst[0] < MAX_STEP_DISPLACEMENT_M
+    assert max(progress) <= 1.0 and np.all(np.diff(progress) >= 0)
+
+
+def test_same_seed_same_rollout():
+    runs = []
+    for _ in range(2):
+        env = BudsEnv("pepper_grinder", cameras=("overhead",), depth=False)
+        obs, _ = env.reset(seed=11)
+        roles = Roles(env)
+        roles.hold(env.task.oracle(env)["stabilize_point_world"])
+        trace = [obs["overhead_rgb"].copy()]
+        for _ in range(5):
+            obs, info = roles.act(np.array([0.0, 0.0, 0.3]))
+            trace.append(obs["overhead_rgb"].copy())
+        trace.append(np.array([info["progress"], *env.data.qpos]))
+        runs.append(trace)
+        env.close()
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_check_env_passes_without_warnings():
+    env = gym.make("buds:buds/PepperGrinder-v0").unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert not caught, [str(w.message) for w in caught]
+
+
+def test_variants_differ_in_dynamics_and_look():
+    specs = {v: GRINDERS[v] for v in PepperGrinder.variants}
+    assert len({(s.twist_friction_nm, s.body_mass, s.body_radius, s.surface_friction) for s in specs.values()}) == 3
+    assert len({s.body_rgba for s in specs.values()}) == 3
+    for variant, spec in specs.items():
+        env = _env(variant)
+        env.reset(seed=0)
+        hinge = env.model.joint("grinder/twist")
+        assert hinge.frictionloss[0] == pytest.approx(spec.twist_friction_nm)
+        assert env.model.geom("grinder/body").size[0] == pytest.approx(spec.body_radius)
+        assert env.task.oracle(env)["stabilizer_grasped"]
+        env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["easy", "hard"])
+def test_oracle_succeeds_on_every_variant(variant):
+    assert _episode("oracle", 3, variant).progress >= 0.95
