@@ -1,0 +1,215 @@
+"""``buds eval``: N trials of one method on one task, in parallel processes, as one JSON-ready dict.
+
+Result (fractions in [0, 1]; ``std`` is the population standard deviation over trials, as the paper's ±)::
+
+    {"task", "variant", "start", "method", "mean", "std",
+     "trials": [{"seed", "progress", "failure", "steps", "restabilizations"}],
+     "failures": {label: count}, "latency_ms": {"median", "p95"}}
+
+``failure`` is ``None`` for a full success, else one of :data:`~buds.evaluation.failures.LABELS`; ``failures``
+counts every label (zeros included). ``latency_ms`` summarises the decision latency of every trial (f^r + π^a per
+acting step, plus f^k when restabilizing; Monolithic: its policy per step); ``None`` values when nothing ran.
+Trial ``i`` uses seed ``EVAL_SEED_BASE + seed_offset + i`` (:mod:`buds.evaluation.seeds`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from buds.errors import ConfigError, UnknownNameError
+from buds.evaluation.failures import LABELS, attribute_failure
+from buds.evaluation.methods import METHODS, Method, load_method
+from buds.evaluation.seeds import eval_seeds
+from buds.evaluation.video import RolloutVideo
+from buds.runtime.direct import run_direct
+from buds.runtime.loop import EpisodeLog, StabilizeActLoop
+from buds.runtime.sim_robot import SimRobot
+from buds.sim.env import BudsEnv
+from buds.sim.task import Task, make_task
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """One evaluation.
+
+    Attributes:
+        task: registered task name.
+        method: one of :data:`~buds.evaluation.methods.METHODS`.
+        models: the models folder (``models/<task>/<part>/``); empty for ``oracle``.
+        variant: object variant.
+        start: start condition passed to the task as ``start=`` (Jacket Zip: clean, occluded); empty: default.
+        trials: number of trials (the paper: 10).
+        workers: parallel processes (1: in this process).
+        seed_offset: added to every evaluation seed.
+        max_steps: step budget per trial; 0 = the task's ``max_steps``.
+        width, height: camera image size of the environment.
+        video: path of an mp4 of the first trial; empty: none.
+        video_camera: camera of the video.
+        restab_threshold: f^r fires at this probability or above.
+    """
+
+    task: str
+    method: str
+    models: str = ""
+    variant: str = "train"
+    start: str = ""
+    trials: int = 10
+    workers: int = 1
+    seed_offset: int = 0
+    max_steps: int = 0
+    width: int = 160
+    height: int = 120
+    video: str = ""
+    video_camera: str = "side"
+    restab_threshold: float = 0.5
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise UnknownNameError("method", self.method, METHODS)
+        for name, lo in (("trials", 1), ("workers", 1), ("seed_offset", 0), ("max_steps", 0), ("width", 32)):
+            if getattr(self, name) < lo:
+                raise ConfigError(f"EvalConfig.{name}={getattr(self, name)}; allowed: >= {lo}")
+        if self.height < 24:
+            raise ConfigError(f"EvalConfig.height={self.height}; allowed: >= 24")
+        if not 0.0 < self.restab_threshold <= 1.0:
+            raise ConfigError(f"EvalConfig.restab_threshold={self.restab_threshold}; allowed: (0, 1]")
+
+    def make_task(self) -> Task:
+        kwargs = {"variant": self.variant}
+        if self.start:
+            kwargs["start"] = self.start
+        return make_task(self.task, **kwargs)
+
+
+@dataclass
+class TrialResult:
+    seed: int
+    progress: float
+    failure: str | None
+    steps: int
+    restabilizations: int
+    latencies_ms: list[float]
+    log: EpisodeLog | None = None
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "seed": self.seed,
+            "progress": self.progress,
+            "failure": self.failure,
+            "steps": self.steps,
+            "restabilizations": self.restabilizations,
+        }
+
+
+def run_trial(env: BudsEnv, method: Method, seed: int, max_steps: int = 0, video: RolloutVideo | None = None):
+    """Reset ``env`` with ``seed``, run ``method`` for one episode, attribute its failure."""
+    obs, _ = env.reset(seed=seed)
+    robot = SimRobot(env, obs, budget=max_steps or None, observers=[video] if video else None)
+    if method.is_direct:
+        log = run_direct(robot, method.direct_policy())
+    else:
+        components = method.components(env, np.random.default_rng(seed))
+        loop = StabilizeActLoop(robot, components, method.loop_config)
+        if video is not None:
+            video.attach(loop)
+        log = loop.run()
+    states = ("act",) if method.is_direct else ("act", "restabilize")
+    return TrialResult(
+        seed=seed,
+        progress=float(log.progress or 0.0),
+        failure=attribute_failure(log),
+        steps=log.steps,
+        restabilizations=log.restabilizations,
+        latencies_ms=log.latencies_ms(states),
+        log=log,
+    )
+
+
+class _Worker:
+    """The method and environment of one process, built once and reused for every trial it runs."""
+
+    def __init__(self, config: EvalConfig):
+        task = config.make_task()
+        self.config = config
+        self.method = load_method(config.method, config.models, task)
+        self.method.restab_threshold = config.restab_threshold
+        self.env = BudsEnv(task, cameras=self.method.cameras(), width=config.width, height=config.height)
+
+    def trial(self, seed: int, video: str = "") -> TrialResult:
+        writer = RolloutVideo(video, self.env, self.config.video_camera) if video else None
+        result = run_trial(self.env, self.method, seed, self.config.max_steps, writer)
+        if writer is not None:
+            writer.close()
+        result.log = None  # not sent across processes
+        return result
+
+    def close(self) -> None:
+        self.env.close()
+
+
+_WORKER: _Worker | None = None
+
+
+def _init_worker(config: EvalConfig) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER = _Worker(config)
+
+
+def _run_in_worker(job: tuple[int, str]) -> TrialResult:
+    return _WORKER.trial(*job)
+
+
+def summarize(config: EvalConfig, results: list[TrialResult]) -> dict[str, Any]:
+    """The JSON-ready result of an evaluation (see the module docstring)."""
+    progress = np.array([r.progress for r in results], dtype=float)
+    latencies = np.array([x for r in results for x in r.latencies_ms], dtype=float)
+    failures = {label: 0 for label in LABELS}
+    for r in results:
+        if r.failure is not None:
+            failures[r.failure] = failures.get(r.failure, 0) + 1
+    lat = (
+        {"median": float(np.median(latencies)), "p95": float(np.percentile(latencies, 95))}
+        if latencies.size
+        else {"median": None, "p95": None}
+    )
+    return {
+        "task": config.task,
+        "variant": config.variant,
+        "start": config.start or None,
+        "method": config.method,
+        "mean": float(progress.mean()),
+        "std": float(progress.std()),
+        "trials": [r.summary() for r in results],
+        "failures": failures,
+        "latency_ms": lat,
+    }
+
+
+def run(config: EvalConfig) -> dict[str, Any]:
+    """Evaluate ``config.method`` on ``config.task`` over ``config.trials`` seeds; returns the JSON-ready dict.
+
+    Raises:
+        UnknownNameError, ConfigError, CheckpointError: bad task, method, settings or models folder.
+    """
+    seeds = eval_seeds(config.trials, config.seed_offset)
+    jobs = [(s, config.video if i == 0 else "") for i, s in enumerate(seeds)]
+    if config.workers == 1:
+        worker = _Worker(config)
+        try:
+            results = [worker.trial(*job) for job in jobs]
+        finally:
+            worker.close()
+    else:
+        config.make_task()  # fail fast on a bad task / variant before starting processes
+        load_method(config.method, config.models, config.make_task())
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(config.workers, len(jobs)), initializer=_init_worker, initargs=(config,)) as pool:
+            results = pool.map(_run_in_worker, jobs, chunksize=1)
+    return summarize(config, results)

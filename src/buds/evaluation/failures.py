@@ -1,0 +1,94 @@
+"""Failure attribution of one episode from its event log and the simulator's oracle annotations.
+
+Labels (the paper's parts): ``stabilize_point`` (ŵ^s: the stabilizer held, or tried to hold, a point outside the
+valid region, or keypoints were refused until the episode ended), ``grasp`` (G: holds or actor grasps that caught
+nothing until the episode ended),
+``restabilize`` (f^r: a restabilize missed, the oracle asking for one for more than ``tolerance_steps`` acting
+steps, or a spurious one, fired with no oracle request within ``tolerance_steps``), ``acting`` (π^a: everything
+else that fell short). The earliest fault in the episode names the failure; a full success has none (``None``).
+Logs without any hold (Monolithic) are ``stabilize_point`` when the stabilizer never held a valid point, else
+``acting``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from buds.runtime.loop import EpisodeLog
+
+LABELS = ("stabilize_point", "restabilize", "grasp", "acting")
+SUCCESS_PROGRESS = 1.0 - 1e-9
+
+
+def _as_dicts(log: EpisodeLog | dict) -> tuple[list[dict[str, Any]], float, str]:
+    d = log.to_dict() if isinstance(log, EpisodeLog) else log
+    return d["events"], float(d.get("progress") or 0.0), str(d.get("reason", ""))
+
+
+def _is_hold(e: dict) -> bool:
+    return e["state"] == "stabilize" and e.get("success") is not None
+
+
+def _hold_fault(e: dict, fatal: bool) -> str | None:
+    """A hold at an invalid point is a fault; a hold that caught nothing only when it ended the episode."""
+    a = e.get("annotations", {})
+    in_region = a.get("point_in_region", a.get("stabilizer_in_region"))
+    if in_region is False:
+        return "stabilize_point"
+    return "grasp" if not e["success"] and fatal else None
+
+
+def _restab_faults(events: list[dict], tolerance_steps: int) -> list[int]:
+    """Indices of events where f^r went wrong against the oracle."""
+    needed = [(e["step"], bool(e.get("annotations", {}).get("restabilize_needed"))) for e in events]
+    faults = []
+    run_start, run_len = None, 0
+    for i, e in enumerate(events):
+        if e["state"] != "act":
+            run_start, run_len = None, 0
+            continue
+        if e.get("restab"):
+            near = any(n for s, n in needed if abs(s - e["step"]) <= tolerance_steps)
+            if not near:
+                faults.append(i)
+            run_start, run_len = None, 0
+        elif needed[i][1]:
+            run_start = i if run_start is None else run_start
+            run_len += 1
+            if run_len == tolerance_steps + 1:
+                faults.append(run_start)
+        else:
+            run_start, run_len = None, 0
+    return faults
+
+
+def attribute_failure(log: EpisodeLog | dict, tolerance_steps: int = 5) -> str | None:
+    """The failure label of one episode (``None`` for a full success); see the module docstring.
+
+    Args:
+        log: the episode's :class:`~buds.runtime.loop.EpisodeLog` or its ``to_dict()``.
+        tolerance_steps: how many acting steps f^r may lag or lead the oracle.
+    """
+    events, progress, reason = _as_dicts(log)
+    if progress >= SUCCESS_PROGRESS:
+        return None
+    if not any(_is_hold(e) for e in events):
+        in_region = any(e.get("annotations", {}).get("stabilizer_in_region") for e in events)
+        return "acting" if in_region else "stabilize_point"
+    # Refusals and failed grasps that were retried successfully are not faults; those that ended the episode are.
+    refused_fatal = "keypoints refused" in reason
+    hold_fatal = "hold failed" in reason
+    grasp_fatal = "grasp failed" in reason or "no grasp model" in reason
+    faults: list[tuple[int, str]] = []
+    for i, e in enumerate(events):
+        if e["state"] in ("predict_keypoint", "restabilize") and str(e.get("note", "")).startswith("refused"):
+            if refused_fatal:
+                faults.append((i, "stabilize_point"))
+        elif _is_hold(e) and (label := _hold_fault(e, hold_fatal)):
+            faults.append((i, label))
+        elif e["state"] == "pregrasp" and e.get("success") is False and grasp_fatal:
+            faults.append((i, "grasp"))
+    if grasp_fatal and not any(lbl == "grasp" for _, lbl in faults):
+        faults.append((len(events), "grasp"))
+    faults += [(i, "restabilize") for i in _restab_faults(events, tolerance_steps)]
+    return min(faults)[1] if faults else "acting"

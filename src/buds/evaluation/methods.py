@@ -1,0 +1,155 @@
+"""The evaluated methods, each built from a models folder ``MODELS/<task>/<part>/`` (``buds train`` run folders).
+
+| method | loads (under ``MODELS/<task>/``) | stabilizer | restab | actor |
+|---|---|---|---|---|
+| ``buds`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting`` | f^k → deproject → hold | f^r | π^a |
+| ``bc-stabilizer`` | ``bc_stabilizer``, ``grasp``\\*, ``restab``, ``acting`` | BC-RNN Δxyz until the arrival oracle | f^r | π^a |
+| ``no-restable`` | ``keypoint``, ``grasp``\\*, ``acting`` | f^k once | never | π^a |
+| ``monolithic`` | ``monolithic`` | one BC-RNN, 14-D actions for both arms | — | — |
+| ``buds-40demo`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting_40`` | f^k | f^r | π^a (40 demos) |
+| ``oracle`` | nothing | oracle point | oracle | scripted expert |
+
+\\* ``grasp`` is optional: without it the actor must already hold its tool (a task whose oracle never reports
+``actor_grasped = False``), otherwise the episode fails with "no grasp model".
+BC-Stabilizer's policy may output 3-D (stabilizer Δxyz), 7-D (one arm's action; Δxyz used) or 14-D actions (the
+stabilizer arm's Δxyz used).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from buds.errors import CheckpointError, UnknownNameError
+from buds.policy.base import Components, Policy
+from buds.policy.learned import load_bc_policy, load_point_model, load_restab
+from buds.policy.oracle import (
+    ExpertActing,
+    OracleArrival,
+    OracleGraspPoint,
+    OracleRestab,
+    OracleStabilizePoint,
+)
+from buds.runtime.loop import LoopConfig
+from buds.sim.env import ARMS, BudsEnv
+from buds.sim.task import Task
+
+METHODS = ("buds", "bc-stabilizer", "no-restable", "monolithic", "buds-40demo", "oracle")
+# Sub-folders of MODELS/<task>/ each method needs (``grasp`` is optional everywhere).
+MODEL_PARTS = {
+    "buds": ("keypoint", "restab", "acting"),
+    "bc-stabilizer": ("bc_stabilizer", "restab", "acting"),
+    "no-restable": ("keypoint", "acting"),
+    "monolithic": ("monolithic",),
+    "buds-40demo": ("keypoint", "restab", "acting_40"),
+    "oracle": (),
+}
+OPTIONAL_PARTS = ("grasp",)
+
+
+@dataclass
+class Method:
+    """A method with its learned models loaded (once per worker); :meth:`components` binds it to an episode.
+
+    Attributes:
+        name: one of :data:`METHODS`.
+        task: the task the models were trained for.
+        learned: the loaded components by part name (``keypoint``, ``grasp``, ``restab``, ``acting``,
+            ``bc_stabilizer``, ``monolithic``).
+        loop_config: limits for :class:`~buds.runtime.loop.StabilizeActLoop`.
+        restab_threshold: f^r's decision threshold.
+    """
+
+    name: str
+    task: Task
+    learned: dict[str, object] = field(default_factory=dict)
+    loop_config: LoopConfig = field(default_factory=LoopConfig)
+    restab_threshold: float = 0.5
+
+    @property
+    def is_direct(self) -> bool:
+        """Monolithic: no stabilize/act loop, one 14-D policy."""
+        return self.name == "monolithic"
+
+    def cameras(self) -> tuple[str, ...]:
+        """Cameras the environment must observe: the keypoint camera (with depth) and every model's cameras."""
+        cams = [self.task.keypoint_camera]
+        for part in self.learned.values():
+            cams.extend(getattr(part, "cameras", ()))
+        return tuple(dict.fromkeys(cams))
+
+    def direct_policy(self) -> Policy:
+        return self.learned["monolithic"]
+
+    def components(self, env: BudsEnv, rng: np.random.Generator) -> Components:
+        """The loop's components for one episode in ``env`` (oracles bind to it; ``rng`` feeds the expert)."""
+        L = self.learned
+        if self.name == "oracle":
+            return Components(
+                acting=ExpertActing(env, env.task.make_actor_expert(rng, noise=0.0)),
+                keypoint=OracleStabilizePoint(env),
+                grasp=OracleGraspPoint(env),
+                restab=OracleRestab(env),
+            )
+        bc = self.name == "bc-stabilizer"
+        return Components(
+            acting=L["acting"],
+            keypoint=None if bc else L["keypoint"],
+            grasp=L.get("grasp"),
+            restab=L.get("restab"),
+            stabilizer_policy=L["bc_stabilizer"] if bc else None,
+            arrival=OracleArrival(env) if bc else None,
+            restab_threshold=self.restab_threshold,
+        )
+
+
+def _stabilizer_dims(task: Task, action_dim: int) -> slice:
+    if action_dim == 14:
+        k = ARMS.index(task.stabilizer_arm)
+        return slice(7 * k, 7 * k + 3)
+    return slice(0, 3)
+
+
+def load_method(name: str, models_dir: str | Path | None, task: Task, loop_config: LoopConfig | None = None) -> Method:
+    """Load ``name``'s models from ``models_dir/<task.name>/``.
+
+    Raises:
+        UnknownNameError: unknown method. CheckpointError: a needed folder is missing or holds the wrong model.
+    """
+    if name not in METHODS:
+        raise UnknownNameError("method", name, METHODS)
+    loop_config = loop_config or LoopConfig()
+    if name == "oracle":
+        # The scripted expert tracks sim state across a restabilize, as run_scripted_episode does.
+        return Method(name, task, {}, replace(loop_config, reset_after_restab=False))
+    if not models_dir:
+        raise CheckpointError(f"method {name!r} needs trained models: pass --models DIR (layout DIR/<task>/<part>/)")
+    root = Path(models_dir) / task.name
+    missing = [p for p in MODEL_PARTS[name] if not (root / p / "config.json").exists()]
+    if missing:
+        raise CheckpointError(
+            f"method {name!r} needs {', '.join(str(root / p) for p in missing)} (each a `buds train` run folder "
+            f"with model.safetensors + config.json)"
+        )
+    learned: dict[str, object] = {}
+    if name == "monolithic":
+        learned["monolithic"] = load_bc_policy(root / "monolithic", (14,))
+        return Method(name, task, learned, loop_config)
+    acting = "acting_40" if name == "buds-40demo" else "acting"
+    learned["acting"] = load_bc_policy(root / acting, (3,))
+    if (root / "grasp" / "config.json").exists():
+        learned["grasp"] = load_point_model(root / "grasp", task.keypoint_camera)
+    if "restab" in MODEL_PARTS[name]:
+        learned["restab"] = load_restab(root / "restab")
+    if "keypoint" in MODEL_PARTS[name]:
+        learned["keypoint"] = load_point_model(root / "keypoint", task.keypoint_camera)
+    if name == "bc-stabilizer":
+        policy = load_bc_policy(root / "bc_stabilizer", (3, 7, 14))
+        policy.dims = _stabilizer_dims(task, policy.action_dim)
+        learned["bc_stabilizer"] = policy
+    return Method(name, task, learned, loop_config)
+
+
+__all__ = ["METHODS", "MODEL_PARTS", "OPTIONAL_PARTS", "Method", "load_method"]

@@ -1,0 +1,83 @@
+"""The small interfaces the stabilize-and-act loop drives: point models, the restab decider, policies.
+
+Every component takes the observation dict of the robot (``<camera>_rgb`` uint8 (H, W, 3), ``<camera>_depth``
+float32 (H, W) m, ``proprio`` (14,), ``ee_pose`` (14,)). Learned components (:mod:`buds.policy.learned`) and
+simulator oracles (:mod:`buds.policy.oracle`) implement the same interfaces, so the loop cannot tell them apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class KeypointPrediction:
+    """A predicted point: a pixel ``(u, v)`` of ``camera`` and, from oracles only, the world point itself.
+
+    Attributes:
+        px: (2,) pixel (u, v), origin at the top-left pixel's corner (DESIGN §4).
+        camera: the camera the pixel belongs to.
+        point_world: (3,) world point (m) when the source knows it (oracles); ``None``: deproject ``px``.
+    """
+
+    px: np.ndarray
+    camera: str
+    point_world: np.ndarray | None = None
+
+
+@runtime_checkable
+class PointModel(Protocol):
+    """f^k (stabilizing keypoint) or f^g (actor grasp keypoint): observation -> pixel of one camera."""
+
+    camera: str
+
+    def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction: ...
+
+
+@runtime_checkable
+class RestabModel(Protocol):
+    """f^r: observation -> probability that the stabilizing point must be updated."""
+
+    def probability(self, obs: dict[str, np.ndarray]) -> float: ...
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A closed-loop policy with internal state: ``reset()`` at the start of a segment, then ``act(obs)``."""
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray: ...
+
+
+@runtime_checkable
+class ArrivalOracle(Protocol):
+    """BC-Stabilizer's arrival check: has the stabilizer's TCP reached a valid stabilizing position?"""
+
+    def arrived(self, tcp_world: np.ndarray, speed_m_per_step: float) -> bool: ...
+
+
+@dataclass
+class Components:
+    """What one method plugs into :class:`~buds.runtime.loop.StabilizeActLoop`.
+
+    Attributes:
+        keypoint: f^k; ``None`` when ``stabilizer_policy`` drives the stabilizer instead (BC-Stabilizer).
+        grasp: f^g for the actor's pre-grasp; ``None``: the actor already holds its tool (or cannot pre-grasp).
+        restab: f^r; ``None``: never restabilize (No-Restable).
+        acting: the acting policy π^a, 3-D actions in the task's action space.
+        stabilizer_policy: BC-Stabilizer's policy, Δxyz (3,) of the stabilizer's TCP per step.
+        arrival: the oracle that stops ``stabilizer_policy``.
+        restab_threshold: f^r fires when its probability is at least this.
+    """
+
+    acting: Policy
+    keypoint: PointModel | None = None
+    grasp: PointModel | None = None
+    restab: RestabModel | None = None
+    stabilizer_policy: Policy | None = None
+    arrival: ArrivalOracle | None = None
+    restab_threshold: float = 0.5

@@ -1,0 +1,393 @@
+"""Algorithm 1 of the paper as an explicit state machine over a :class:`~buds.runtime.interface.BimanualRobot`.
+
+::
+
+    PREDICT_KEYPOINT --f^k, deproject, check--> STABILIZE --hold ok--> ACT <------------------+
+         ^   | refused (no depth / outside workspace): wait, retry        | f^r = 1           |
+         |   +--> FAILED after max_keypoint_tries                         v                   |
+         |                                  PREGRASP <-- actor holds nothing   RESTABILIZE ---+
+         |                                     (f^g, actor_grasp)             (f^k, release, hold)
+    DONE when the task is complete; FAILED when the step budget runs out or a part gives up.
+
+In ACT, each iteration first asks f^r (the actor pauses and the stabilizer restabilizes when it fires), then
+lets the actor go when the robot says a sub-goal is complete, pre-grasps when the actor holds nothing, and
+otherwise runs one step of π^a. Each acting segment starts with ``π^a.reset()``. With a ``stabilizer_policy``
+(BC-Stabilizer) STABILIZE drives the stabilizer step by step until the arrival oracle (or a step cap) says
+stop, then holds there. Every decision is logged as a :class:`StepEvent`; model latency is measured with
+``time.perf_counter`` around the model calls only.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from buds.errors import ConfigError
+from buds.keys import depth_key
+from buds.policy.base import Components, KeypointPrediction
+from buds.runtime.interface import BimanualRobot
+from buds.sim.camera import DeprojectionError
+
+log = logging.getLogger(__name__)
+
+
+class LoopState(enum.Enum):
+    PREDICT_KEYPOINT = "predict_keypoint"
+    STABILIZE = "stabilize"
+    PREGRASP = "pregrasp"
+    ACT = "act"
+    RESTABILIZE = "restabilize"
+    DONE = "done"
+    FAILED = "failed"
+
+
+TERMINAL = (LoopState.DONE, LoopState.FAILED)
+
+
+class KeypointRefused(Exception):
+    """A predicted point the arms must not go to; ``reason`` says why."""
+
+
+@dataclass
+class StepEvent:
+    """One decision of the loop (one control step in ACT; a whole motion for STABILIZE / PREGRASP).
+
+    Attributes:
+        step: the robot's step count when the decision was taken.
+        state: the state (``LoopState.value``).
+        keypoint_px: predicted pixel (u, v) when a point model ran.
+        point_world: the world point (m) commanded or refused.
+        restab: f^r's decision (``None`` where f^r did not run).
+        restab_prob: f^r's probability.
+        latency_ms: model inference time of this decision (``None`` where no model ran).
+        success: outcome of a motion (hold, grasp, release).
+        note: free text: the refusal reason, the failure reason.
+        annotations: the robot's privileged facts right after the decision (simulator oracles).
+    """
+
+    step: int
+    state: str
+    keypoint_px: list[float] | None = None
+    point_world: list[float] | None = None
+    restab: bool | None = None
+    restab_prob: float | None = None
+    latency_ms: float | None = None
+    success: bool | None = None
+    note: str = ""
+    annotations: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class EpisodeLog:
+    """Everything one episode of the loop did: events in order, the final state and why it ended."""
+
+    events: list[StepEvent] = field(default_factory=list)
+    final_state: str = ""
+    reason: str = ""
+    steps: int = 0
+    progress: float | None = None
+    restabilizations: int = 0
+
+    def latencies_ms(self, states: tuple[str, ...] = ("act", "restabilize")) -> list[float]:
+        """Decision latencies: f^r + π^a per ACT step, plus f^k when restabilizing (the paper's figure)."""
+        return [e.latency_ms for e in self.events if e.latency_ms is not None and e.state in states]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "events": [e.to_dict() for e in self.events],
+            "final_state": self.final_state,
+            "reason": self.reason,
+            "steps": self.steps,
+            "progress": self.progress,
+            "restabilizations": self.restabilizations,
+        }
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Limits of :class:`StabilizeActLoop`.
+
+    Attributes:
+        max_keypoint_tries: refused keypoints in a row before giving up (the robot waits a step between).
+        max_stabilize_tries: failed holds in a row before giving up.
+        max_grasp_tries: failed actor grasps in a row before giving up (reset when the actor lets go).
+        stabilizer_policy_max_steps: step cap of a BC-Stabilizer approach.
+        reset_after_restab: reset π^a after each restabilize (a fresh acting segment, as the demos are). The
+            scripted expert of the ``oracle`` method tracks sim state across a restabilize and keeps its state.
+    """
+
+    max_keypoint_tries: int = 3
+    max_stabilize_tries: int = 2
+    max_grasp_tries: int = 2
+    stabilizer_policy_max_steps: int = 80
+    reset_after_restab: bool = True
+
+    def __post_init__(self):
+        for name in ("max_keypoint_tries", "max_stabilize_tries", "max_grasp_tries", "stabilizer_policy_max_steps"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"LoopConfig.{name}={getattr(self, name)}; allowed: >= 1")
+
+
+def resolve_point(robot: BimanualRobot, pred: KeypointPrediction, obs: dict[str, np.ndarray]) -> np.ndarray:
+    """The world point of a prediction: its own (oracles) or ``pred.px`` deprojected with the camera's depth.
+
+    Raises:
+        KeypointRefused: no valid depth at the pixel, outside the image, non-finite, or outside the workspace.
+    """
+    if pred.point_world is not None:
+        point = np.asarray(pred.point_world, dtype=float)
+    else:
+        depth = obs.get(depth_key(pred.camera))
+        if depth is None:
+            raise KeypointRefused(f"no depth image from camera {pred.camera!r}")
+        try:
+            point = robot.camera(pred.camera).deproject_pixel(pred.px, depth)
+        except DeprojectionError as exc:
+            raise KeypointRefused(str(exc)) from exc
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise KeypointRefused(f"point {point} is not a finite 3-D point")
+    low, high = robot.workspace()
+    if np.any(point < low) or np.any(point > high):
+        raise KeypointRefused(
+            f"point {np.round(point, 3).tolist()} m is outside the workspace "
+            f"{np.round(low, 3).tolist()}..{np.round(high, 3).tolist()}"
+        )
+    return point
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _list(x) -> list[float] | None:
+    return None if x is None else [float(v) for v in np.asarray(x).reshape(-1)]
+
+
+class StabilizeActLoop:
+    """Runs one episode of stabilize-then-act on a robot with a method's components.
+
+    Args:
+        robot: the robot (simulator adapter or real).
+        components: the method's models and policies.
+        config: limits.
+
+    Attributes:
+        state: the current :class:`LoopState` (observers such as the video writer read it).
+        hold_point: the world point the stabilizer holds (or is about to), ``None`` when none.
+        hold_px: its pixel in the keypoint camera, when a point model produced it.
+        log: the :class:`EpisodeLog` being written.
+    """
+
+    def __init__(self, robot: BimanualRobot, components: Components, config: LoopConfig | None = None):
+        if components.keypoint is None and components.stabilizer_policy is None:
+            raise ConfigError("Components need a keypoint model or a stabilizer_policy to stabilize")
+        if components.stabilizer_policy is not None and components.arrival is None:
+            raise ConfigError("Components.stabilizer_policy needs an arrival oracle")
+        self.robot, self.c, self.config = robot, components, config or LoopConfig()
+        self.state = LoopState.PREDICT_KEYPOINT
+        self.hold_point: np.ndarray | None = None
+        self.hold_px: np.ndarray | None = None
+        self.last_restab: bool | None = None
+        self.log = EpisodeLog()
+        self._target: np.ndarray | None = None
+        self._kp_tries = self._stab_tries = self._grasp_tries = 0
+        self._restabilizing = False
+        self._approach_steps = 0
+
+    # --- driver ---------------------------------------------------------------------------------------
+    def run(self) -> EpisodeLog:
+        """Run until DONE or FAILED; returns the episode log."""
+        while self.state not in TERMINAL:
+            if self.robot.is_done():
+                self._end(LoopState.DONE, "task complete")
+                break
+            if self.robot.steps >= self.robot.budget:
+                self._end(LoopState.FAILED, f"step budget of {self.robot.budget} exhausted")
+                break
+            {
+                LoopState.PREDICT_KEYPOINT: self._predict_keypoint,
+                LoopState.STABILIZE: self._stabilize,
+                LoopState.PREGRASP: self._pregrasp,
+                LoopState.ACT: self._act,
+                LoopState.RESTABILIZE: self._restabilize,
+            }[self.state]()
+        self.log.steps = self.robot.steps
+        self.log.progress = self.robot.progress()
+        return self.log
+
+    def _event(self, **kw) -> StepEvent:
+        e = StepEvent(step=self.robot.steps, state=kw.pop("state", self.state.value), **kw)
+        e.annotations = self.robot.annotations()
+        self.log.events.append(e)
+        return e
+
+    def _end(self, state: LoopState, reason: str) -> None:
+        self.state = state
+        self.log.final_state, self.log.reason = state.value, reason
+        self._event(note=reason)
+        (log.info if state is LoopState.DONE else log.warning)("episode ended %s: %s", state.value, reason)
+
+    # --- states ---------------------------------------------------------------------------------------
+    def _predict(self) -> tuple[np.ndarray | None, StepEvent]:
+        """Run f^k, deproject and check; on refusal log the reason, wait a step, and count the try."""
+        obs = self.robot.observe()
+        t0 = time.perf_counter()
+        pred = self.c.keypoint.predict(obs)
+        latency = _ms(t0)
+        try:
+            point = resolve_point(self.robot, pred, obs)
+        except KeypointRefused as exc:
+            ev = self._event(keypoint_px=_list(pred.px), latency_ms=latency, success=False, note=f"refused: {exc}")
+            log.warning("stabilizing keypoint refused: %s", exc)
+            self._kp_tries += 1
+            if self._kp_tries >= self.config.max_keypoint_tries:
+                self._end(LoopState.FAILED, f"{self._kp_tries} stabilizing keypoints refused; last: {exc}")
+            else:
+                self.robot.wait()
+            return None, ev
+        self._kp_tries = 0
+        self.hold_px = np.asarray(pred.px, float)
+        ev = self._event(keypoint_px=_list(pred.px), point_world=_list(point), latency_ms=latency, success=True)
+        return point, ev
+
+    def _predict_keypoint(self) -> None:
+        if self.c.stabilizer_policy is not None:
+            self.c.stabilizer_policy.reset()
+            self.state = LoopState.STABILIZE
+            return
+        point, _ = self._predict()
+        if point is not None:
+            self._target = point
+            self.state = LoopState.STABILIZE
+
+    def _stabilize(self) -> None:
+        if self.c.stabilizer_policy is not None and self._target is None:
+            self._drive_stabilizer()
+            if self._target is None:
+                return
+        point, self._target = self._target, None
+        self.hold_point = point
+        result = self.robot.hold(point)
+        ev = self._event(point_world=_list(point), success=result.success, note=result.reason)
+        ev.annotations.update(result.info)
+        if result.success:
+            self._stab_tries = 0
+            if self._restabilizing:
+                self.log.restabilizations += 1
+            if not self._restabilizing or self.config.reset_after_restab:
+                self.c.acting.reset()
+            self._restabilizing = False
+            self.state = LoopState.ACT
+            return
+        self.hold_point = None
+        self._stab_tries += 1
+        if self._stab_tries >= self.config.max_stabilize_tries:
+            self._end(LoopState.FAILED, f"stabilizer hold failed {self._stab_tries} times: {result.reason}")
+        else:
+            self.state = LoopState.PREDICT_KEYPOINT
+
+    def _drive_stabilizer(self) -> None:
+        """BC-Stabilizer: one Δxyz step; sets ``_target`` to the TCP once arrived (or at the step cap)."""
+        obs = self.robot.observe()
+        before = self.robot.stabilizer_tcp()
+        t0 = time.perf_counter()
+        a = np.asarray(self.c.stabilizer_policy.act(obs), float).reshape(-1)[:3]
+        latency = _ms(t0)
+        self.robot.move_stabilizer(a)
+        self._approach_steps += 1
+        tcp = self.robot.stabilizer_tcp()
+        speed = float(np.linalg.norm(tcp - before))
+        arrived = self.c.arrival.arrived(tcp, speed)
+        capped = self._approach_steps >= self.config.stabilizer_policy_max_steps
+        note = "arrived" if arrived else ("step cap" if capped else "")
+        self._event(point_world=_list(tcp), latency_ms=latency, note=note)
+        if arrived or capped:
+            self._approach_steps = 0
+            self._target = tcp
+
+    def _pregrasp(self) -> None:
+        if self.c.grasp is None:
+            self._end(LoopState.FAILED, "the actor holds nothing and the method has no grasp model")
+            return
+        if self._grasp_tries >= self.config.max_grasp_tries:
+            self._end(LoopState.FAILED, f"actor grasp failed {self._grasp_tries} times")
+            return
+        obs = self.robot.observe()
+        t0 = time.perf_counter()
+        pred = self.c.grasp.predict(obs)
+        latency = _ms(t0)
+        try:
+            point = resolve_point(self.robot, pred, obs)
+        except KeypointRefused as exc:
+            self._grasp_tries += 1
+            self._event(keypoint_px=_list(pred.px), latency_ms=latency, success=False, note=f"refused: {exc}")
+            log.warning("grasp keypoint refused: %s", exc)
+            self.robot.wait()
+            self.state = LoopState.ACT
+            return
+        self._grasp_tries += 1
+        result = self.robot.actor_grasp(point)
+        self._event(
+            keypoint_px=_list(pred.px),
+            point_world=_list(point),
+            latency_ms=latency,
+            success=result.success,
+            note=result.reason,
+        )
+        if result.success:
+            self._grasp_tries = 0
+            self.c.acting.reset()
+        # Back to ACT either way: it re-checks f^r, a pending release and the grasp (which may have caught late).
+        self.state = LoopState.ACT
+
+    def _act(self) -> None:
+        obs = self.robot.observe()
+        latency = 0.0
+        fire, prob = None, None
+        if self.c.restab is not None:
+            t0 = time.perf_counter()
+            prob = float(self.c.restab.probability(obs))
+            latency += _ms(t0)
+            fire = prob >= self.c.restab_threshold
+        self.last_restab = fire
+        if fire:
+            self._event(restab=True, restab_prob=prob, latency_ms=latency)
+            self.state = LoopState.RESTABILIZE
+            return
+        if self.robot.actor_release_needed():
+            result = self.robot.release_actor()
+            self._grasp_tries = 0
+            self._event(restab=fire, restab_prob=prob, success=result.success, note="actor release")
+            return
+        if not self.robot.actor_grasped():
+            self.state = LoopState.PREGRASP
+            return
+        t0 = time.perf_counter()
+        action = np.asarray(self.c.acting.act(obs), float)
+        latency += _ms(t0)
+        self.robot.act(action)
+        self._event(restab=fire, restab_prob=prob, latency_ms=latency)
+
+    def _restabilize(self) -> None:
+        """The actor pauses; the stabilizer takes a fresh point (predicted while still holding the old one)."""
+        self._restabilizing = True
+        if self.c.stabilizer_policy is not None:
+            self.robot.release()
+            self.hold_point = None
+            self.c.stabilizer_policy.reset()
+            self.state = LoopState.STABILIZE
+            return
+        point, _ = self._predict()
+        if point is None:
+            return
+        self.robot.release()
+        self._target = point
+        self.state = LoopState.STABILIZE

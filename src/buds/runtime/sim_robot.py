@@ -1,0 +1,124 @@
+"""The simulator adapter of :class:`~buds.runtime.interface.BimanualRobot`, over :class:`~buds.sim.roles.Roles`.
+
+Task oracles supply what a real robot would get from an operator: when the actor must let go
+(``actor_release``) and whether it holds its tool (``actor_grasped``). ``annotations`` exposes oracle facts
+(progress, restabilize needed, held point valid) that the evaluation uses to attribute failures.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from buds.runtime.interface import MotionResult
+from buds.sim.camera import CameraInfo
+from buds.sim.controller import MAX_DPOS_M
+from buds.sim.env import BudsEnv
+from buds.sim.roles import APPROACH_HEIGHT_M, MoveResult, Observer, Roles
+from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
+
+ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
+
+
+def _result(r: MoveResult, **info: Any) -> MotionResult:
+    return MotionResult(bool(r.success), int(r.steps), r.reason, dict(info))
+
+
+class SimRobot:
+    """A :class:`BimanualRobot` over a reset :class:`BudsEnv`.
+
+    Args:
+        env: the environment, just reset.
+        obs: the observation ``env.reset`` returned.
+        budget: control steps allowed (default: the task's ``max_steps``).
+        observers: called after every control step with ``(obs, action14, info)`` (recorders, video).
+    """
+
+    def __init__(self, env: BudsEnv, obs: dict, budget: int | None = None, observers: list[Observer] | None = None):
+        self.env = env
+        self.roles = Roles(env, observers)
+        self.roles.obs = obs
+        self.budget = int(budget or env.task.max_steps)
+
+    @property
+    def steps(self) -> int:
+        return int(self.env.steps)
+
+    # --- sensing ------------------------------------------------------------------------------------
+    def observe(self) -> dict[str, np.ndarray]:
+        return self.roles.obs
+
+    def camera(self, name: str) -> CameraInfo:
+        return self.env.camera(name)
+
+    def workspace(self) -> tuple[np.ndarray, np.ndarray]:
+        return WORKSPACE_LOW.copy(), WORKSPACE_HIGH.copy()
+
+    def stabilizer_tcp(self) -> np.ndarray:
+        return self.env.tcp_pose(self.roles.stabilizer)[0]
+
+    # --- stabilizer -----------------------------------------------------------------------------------
+    def hold(self, point_world: np.ndarray) -> MotionResult:
+        point = np.asarray(point_world, float)
+        in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
+        return _result(self.roles.hold(point), point_in_region=in_region)
+
+    def release(self) -> MotionResult:
+        return _result(self.roles.release())
+
+    def move_stabilizer(self, dxyz: np.ndarray) -> None:
+        roles = self.roles
+        if not self.env.task.stabilizer_carries and roles._grip[roles.stabilizer]:
+            roles.set_gripper(roles.stabilizer, False)
+        roles.phase = "stabilize"
+        d = np.clip(np.asarray(dxyz, float).reshape(3), -MAX_DPOS_M, MAX_DPOS_M)
+        # Roles builds the 14-D action with the grippers as they are; it has no public Δ step for one arm.
+        roles.step(roles._action({roles.stabilizer: (d, np.zeros(3))}))
+
+    # --- actor ----------------------------------------------------------------------------------------
+    def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
+        return _result(self.roles.actor_grasp(np.asarray(point_world, float)))
+
+    def act(self, action3: np.ndarray) -> None:
+        self.roles.act(np.asarray(action3, float))
+
+    def act_bimanual(self, action14: np.ndarray) -> None:
+        self.roles.phase = "act"
+        self.roles.step(np.asarray(action14, np.float32))
+
+    def wait(self) -> None:
+        self.roles.wait(1)
+
+    def actor_grasped(self) -> bool:
+        return bool(self.env.task.oracle(self.env).get("actor_grasped", True))
+
+    def actor_release_needed(self) -> bool:
+        return bool(self.env.task.oracle(self.env).get("actor_release", False))
+
+    def release_actor(self) -> MotionResult:
+        """Open and lift 8 cm, as :func:`~buds.sim.scripted.run_scripted_episode` does."""
+        roles = self.roles
+        roles.set_gripper(roles.actor, False)
+        tcp, _ = self.env.tcp_pose(roles.actor)
+        return _result(roles.move(roles.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02))
+
+    # --- episode --------------------------------------------------------------------------------------
+    def is_done(self) -> bool:
+        return self.env.task.progress(self.env) >= 1.0 - 1e-9
+
+    def progress(self) -> float:
+        return float(self.env.task.progress(self.env))
+
+    def annotations(self) -> dict[str, Any]:
+        o = self.env.task.oracle(self.env)
+        out: dict[str, Any] = {k: _plain(o[k]) for k in ANNOTATION_KEYS if k in o}
+        out["progress"] = self.progress()
+        return out
+
+
+def _plain(v: Any) -> Any:
+    """JSON-ready scalars (numpy bools and ints become Python ones)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
