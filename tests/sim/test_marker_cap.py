@@ -1,0 +1,132 @@
+"""Marker Cap: the stabilizer matters, caps seat from contact, episodes are deterministic and well behaved."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from buds.sim.env import BudsEnv
+from buds.sim.scripted import run_scripted_episode
+from buds.sim.tasks.marker_cap import VARIANTS, MarkerCap
+
+MAX_STEP_DISPLACEMENT_M = 0.03  # per control step; the actor moves at most 0.05 m, caps ride along at ≤ 6 mm
+
+
+def _episode(condition: str, seed: int, variant: str = "train"):
+    env = BudsEnv("marker_cap", variant=variant, cameras=(), depth=False)
+    env.reset(seed=seed)
+    task: MarkerCap = env.task
+    bodies = np.concatenate([task._m_body, task._c_body])
+    trace = {"prev": env.data.xpos[bodies].copy(), "max_step": 0.0, "max_progress": 0.0}
+
+    def observe(obs, action, info):
+        cur = env.data.xpos[bodies]
+        trace["max_step"] = max(trace["max_step"], float(np.linalg.norm(cur - trace["prev"], axis=1).max()))
+        trace["prev"] = cur.copy()
+        trace["max_progress"] = max(trace["max_progress"], info["progress"])
+
+    expert = task.make_actor_expert(np.random.default_rng(seed + 7919))
+    result = run_scripted_episode(env, condition, expert, observers=[observe])
+    env.close()
+    return result, trace
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_oracle_caps_all_three_without_teleporting(seed):
+    result, trace = _episode("oracle", seed)
+    assert result.progress >= 0.95, result
+    assert result.restabilizations == 2
+    assert trace["max_progress"] <= 1.0
+    assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("condition", ["none", "poor"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_a_good_hold_no_cap_seats(condition, seed):
+    result, trace = _episode(condition, seed)
+    assert result.progress == 0.0, (condition, result)
+    assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
+
+
+def test_unheld_marker_slides_away_instead_of_taking_the_cap():
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=0)
+    task: MarkerCap = env.task
+    start = env.data.xpos[task._m_body[0]].copy()
+    run_scripted_episode(env, "none", task.make_actor_expert(np.random.default_rng(0)), max_steps=120)
+    moved = np.linalg.norm(env.data.xpos[task._m_body[0]] - start)
+    assert moved > 0.02 and not task.seated.any()
+    assert abs(env.data.qpos[task._plug_qpos[0]]) < 1e-3  # the press-fit never gave way
+    env.close()
+
+
+def test_oracle_contract():
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=0)
+    oracle = env.task.oracle(env)
+    for key in (
+        "stabilize_point_world",
+        "stabilize_point_px",
+        "poor_point_world",
+        "restabilize_needed",
+        "actor_grasp_world",
+        "actor_grasp_px",
+        "actor_grasped",
+        "stabilizer_grasped",
+        "stabilizer_in_region",
+        "subtask",
+        "actor_release",
+    ):
+        assert key in oracle
+    region = env.task.in_stabilize_region(env, np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]]))
+    assert region.tolist() == [True, False]
+    u, v = oracle["stabilize_point_px"]
+    assert 0 <= u < env.width and 0 <= v < env.height
+    assert oracle["subtask"] == 0 and not oracle["restabilize_needed"]
+    env.close()
+
+
+def test_variants_differ_in_dynamics_and_look():
+    specs = [VARIANTS[v] for v in MarkerCap.variants]
+    for field in ("length", "radius", "mass", "friction", "fit_force", "body_rgba"):
+        assert len({getattr(s, field) for s in specs}) == len(specs), field
+    for variant in MarkerCap.variants:
+        env = BudsEnv("marker_cap", variant=variant, cameras=(), depth=False)
+        env.reset(seed=0)
+        plug = env.model.joint("marker0/plug").id
+        assert env.model.dof_frictionloss[env.model.jnt_dofadr[plug]] == pytest.approx(VARIANTS[variant].fit_force)
+        env.close()
+
+
+def test_deterministic_for_a_seed():
+    runs = []
+    for _ in range(2):
+        env = BudsEnv("marker_cap", cameras=("overhead",), depth=False)
+        obs, _ = env.reset(seed=5)
+        expert = env.task.make_actor_expert(np.random.default_rng(3), noise=0.1)
+        frames = [obs["overhead_rgb"].copy()]
+        result = run_scripted_episode(env, "oracle", expert, max_steps=80)
+        frames.append(env._observation()["overhead_rgb"].copy())
+        runs.append((result.progress, env.data.qpos.copy(), frames))
+        env.close()
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    for a, b in zip(runs[0][2], runs[1][2], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_gymnasium_check_env_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    import buds  # noqa: F401  (registers the ids)
+
+    env = gym.make("buds:buds/MarkerCap-v0", depth=False).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert not caught, [str(w.message) for w in caught]
