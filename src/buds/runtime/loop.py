@@ -280,6 +280,7 @@ class StabilizeActLoop:
         ev.annotations.update(result.info)
         if result.success:
             self._stab_tries = 0
+            self._grasp_tries = 0  # a new stabilizing point starts a new acting segment
             if self._restabilizing:
                 self.log.restabilizations += 1
             if not self._restabilizing or self.config.reset_after_restab:

@@ -1,0 +1,58 @@
+"""The ``oracle`` method end to end through the simulator adapter, and against the scripted oracle runner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from buds.evaluation import EvalConfig, load_method, run, run_trial
+from buds.policy.base import KeypointPrediction
+from buds.runtime.loop import KeypointRefused, resolve_point
+from buds.runtime.sim_robot import SimRobot
+from buds.sim.env import BudsEnv
+from buds.sim.scripted import run_scripted_episode
+from buds.sim.task import make_task, task_names
+
+
+def test_oracle_on_probe_task_restabilizes_and_succeeds(tmp_path):
+    result = run(
+        EvalConfig(task="probe_box", method="oracle", trials=1, width=64, height=48, video=str(tmp_path / "v.mp4"))
+    )
+    trial = result["trials"][0]
+    assert trial["seed"] == 100_000
+    assert trial["progress"] == pytest.approx(1.0) and trial["failure"] is None
+    assert trial["restabilizations"] == 1
+    assert result["mean"] == pytest.approx(1.0) and result["std"] == 0.0
+    assert result["latency_ms"]["median"] is not None
+    assert (tmp_path / "v.mp4").stat().st_size > 0
+
+
+def test_sim_adapter_annotations_and_refusal_off_the_table():
+    env = BudsEnv("probe_box", cameras=("overhead",), width=64, height=48)
+    obs, _ = env.reset(seed=3)
+    robot = SimRobot(env, obs, budget=20)
+    ann = robot.annotations()
+    assert set(ann) >= {"restabilize_needed", "stabilizer_in_region", "progress"}
+    assert robot.budget == 20 and robot.actor_grasped() and not robot.actor_release_needed()
+    box_px = env.task.oracle(env)["stabilize_point_px"]
+    point = resolve_point(robot, KeypointPrediction(box_px, "overhead"), obs)
+    assert np.linalg.norm(point[:2] - env.task.oracle(env)["stabilize_point_world"][:2]) < 0.01
+    with pytest.raises(KeypointRefused, match="outside the workspace"):
+        resolve_point(robot, KeypointPrediction(np.array([0.5, 0.5]), "overhead"), obs)  # the floor
+    env.close()
+
+
+REAL_TASKS = [t for t in ("marker_cap", "pepper_grinder") if t in task_names()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", REAL_TASKS)
+def test_oracle_method_matches_scripted_oracle(task):
+    env = BudsEnv(task, cameras=(make_task(task).keypoint_camera,), width=80, height=60)
+    env.reset(seed=0)
+    scripted = run_scripted_episode(env, "oracle", env.task.make_actor_expert(np.random.default_rng(0)))
+    method = load_method("oracle", None, env.task)
+    trial = run_trial(env, method, seed=0)
+    env.close()
+    assert trial.progress == pytest.approx(scripted.progress, abs=0.1)
+    assert trial.restabilizations == scripted.restabilizations
