@@ -16,8 +16,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from buds.errors import InvalidActionError
-from buds.keys import DEPTH, EE_POSE, PROPRIO, RGB
+from buds.errors import InvalidActionError, UnknownNameError
+from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB
 from buds.sim import workcell
 from buds.sim.camera import CameraInfo
 from buds.sim.controller import ArmController, StepReport, clip_delta
@@ -77,8 +77,11 @@ class BudsEnv(gym.Env):
         self.model = mujoco.MjModel.from_xml_string(workcell.build_xml(task_xml))
         self.data = mujoco.MjData(self.model)
         self.task.bind(self.model)
-        render_cameras = tuple(dict.fromkeys((*cameras, "side")))
-        self.renderer = CameraRenderer(self.model, self.width, self.height, render_cameras)
+        # Every camera can be rendered on demand (render_camera); observations render only ``cameras``.
+        self.renderer = CameraRenderer(self.model, self.width, self.height, CAMERAS)
+        for name in cameras:
+            if name not in CAMERAS:
+                raise UnknownNameError("camera", name, CAMERAS)
         self.cameras = tuple(cameras)
         self.grasp = GraspManager(self.model)
         self.arms = {
@@ -187,8 +190,6 @@ class BudsEnv(gym.Env):
     def camera(self, name: str) -> CameraInfo:
         """Calibration (``K``, ``T_world_cam``, ``width``, ``height``) of a camera at the current state."""
         if name not in self.renderer.cameras:
-            from buds.errors import UnknownNameError
-
             raise UnknownNameError("camera", name, self.renderer.cameras)
         return self.renderer.info(self.data, name)
 

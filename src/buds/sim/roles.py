@@ -55,7 +55,20 @@ class Roles:
         self.done = False
         # What the arms are doing, for observers (recorders label steps by it): "idle", "stabilize" (the
         # stabilizer moving to a point and grasping), "release", "park", "actor_grasp", "act".
-        self.phase = "idle"
+        self._phase = "idle"
+        self.phase_listeners: list[Callable[[str], None]] = []
+
+    @property
+    def phase(self) -> str:
+        return self._phase
+
+    @phase.setter
+    def phase(self, value: str) -> None:
+        """Set the phase; listeners hear of a change before the phase's first step (the scene as it was)."""
+        if value != self._phase:
+            self._phase = value
+            for listener in self.phase_listeners:
+                listener(value)
 
     # --- primitives -------------------------------------------------------------------------------------
     def step(self, action14: np.ndarray) -> tuple[dict, dict]:
@@ -161,24 +174,21 @@ class Roles:
         return result
 
     def release(self) -> MoveResult:
-        """Stabilizer: open, leave hold mode and lift clear (a carrying stabilizer only leaves hold mode)."""
+        """Stabilizer: open, leave hold mode, lift clear and park (a carrying stabilizer only leaves hold mode)."""
         self.phase = "release"
         self.env.hold(self.stabilizer, False)
         self.hold_point = None
         if self.env.task.stabilizer_carries:
             return MoveResult(True, 0)
         self.set_gripper(self.stabilizer, False)
-        tcp, _ = self.env.tcp_pose(self.stabilizer)
-        return (
-            self.move(
-                self.stabilizer,
-                self.env.arms[self.stabilizer].target_pos + [0, 0, APPROACH_HEIGHT_M],
-                max_steps=10,
-                tol_m=0.01,
-            )
-            if tcp[2] < 0.5
-            else MoveResult(True, 0)
-        )
+        self.lift(self.stabilizer)
+        # Out of the keypoint camera's view, so the next stabilizing point is predicted from a clear image.
+        return self.park(self.stabilizer)
+
+    def lift(self, arm: str) -> MoveResult:
+        """Raise ``arm``'s TCP by the approach height (clear of what it just let go)."""
+        self.phase = "release"
+        return self.move(arm, self.env.arms[arm].target_pos + [0, 0, APPROACH_HEIGHT_M], max_steps=6, tol_m=0.01)
 
     def park(self, arm: str) -> MoveResult:
         """Move an arm to its parking pose, well away from the objects.

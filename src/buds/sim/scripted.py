@@ -19,7 +19,7 @@ import numpy as np
 
 from buds.errors import UnknownNameError
 from buds.sim.env import BudsEnv
-from buds.sim.roles import APPROACH_HEIGHT_M, Observer, Roles
+from buds.sim.roles import Observer, Roles
 
 CONDITIONS = ("oracle", "none", "poor", "no_restab")
 MAX_GRASP_TRIES = 2
@@ -75,12 +75,22 @@ def run_scripted_episode(
     expert: ActorExpert,
     observers: list[Observer] | None = None,
     max_steps: int | None = None,
+    roles: Roles | None = None,
+    late_restab: tuple[int, int] | None = None,
 ) -> EpisodeResult:
-    """Play one episode (after ``env.reset``) with the scripted actor under a stabilizer condition."""
+    """Play one episode (after ``env.reset``) with the scripted actor under a stabilizer condition.
+
+    Args:
+        observers: called after every control step (see :class:`~buds.sim.roles.Roles`).
+        max_steps: step budget (default: the task's ``max_steps``).
+        roles: an existing :class:`Roles` over ``env`` (so a caller can read ``roles.phase``).
+        late_restab: ``(j, steps)``: when the ``j``-th restabilize (0-based) becomes needed, keep acting ``steps``
+            more control steps first (restab datasets need frames after the moment, labelled 1).
+    """
     if condition not in CONDITIONS:
         raise UnknownNameError("stabilizer condition", condition, CONDITIONS)
     max_steps = max_steps or env.task.max_steps
-    roles = Roles(env, observers)
+    roles = roles or Roles(env, observers)
     result = EpisodeResult(progress=0.0, steps=0)
     oracle = env.task.oracle(env)
     point = stabilize_point_for(condition, oracle)
@@ -90,9 +100,14 @@ def run_scripted_episode(
         held = roles.hold(point)
         result.events.append(f"hold {'ok' if held.success else 'failed: ' + held.reason}")
     grasp_tries = 0
+    overdue = 0
     while env.steps < max_steps and env.task.progress(env) < 1.0:
         oracle = env.task.oracle(env)
-        if oracle.get("restabilize_needed") and condition in ("oracle", "poor"):
+        needed = bool(oracle.get("restabilize_needed"))
+        if needed and late_restab is not None and result.restabilizations == late_restab[0] and overdue < late_restab[1]:
+            overdue += 1
+            needed = False
+        if needed and condition in ("oracle", "poor"):
             roles.release()
             held = roles.hold(stabilize_point_for(condition, oracle))
             result.restabilizations += 1
@@ -103,8 +118,8 @@ def run_scripted_episode(
             continue
         if oracle.get("actor_release"):
             roles.set_gripper(roles.actor, False)
-            tcp, _ = env.tcp_pose(roles.actor)
-            roles.move(roles.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02)
+            roles.lift(roles.actor)
+            roles.park(roles.actor)  # a clear view for the next keypoint and pre-grasp
             grasp_tries = 0
             continue
         if not oracle.get("actor_grasped", True):

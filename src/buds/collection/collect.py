@@ -1,0 +1,326 @@
+"""``buds collect``: record the datasets BUDS and the baselines train on, from scripted episodes in simulation.
+
+Kinds (defaults are the paper's sizes):
+
+| kind | what is recorded | default n |
+|---|---|---|
+| ``acting`` | actor acting segments (obs, 3-D action) while the stabilizer holds the oracle point | 20 demos |
+| ``keypoint`` | overhead image + oracle stabilizing pixel, depth, valid-region mask, calibration | 30 images |
+| ``grasp`` | overhead image + the actor's oracle grasp pixel | 30 images |
+| ``restab`` | policy-camera frames, labelled 0 before and 1 after the oracle's "restabilize needed" | 20 rollouts |
+| ``stabilizer`` | the stabilizer moving to the oracle point (obs, its Δxyz) for BC-Stabilizer | 20 demos |
+| ``bimanual`` | whole episodes with 14-D actions for Monolithic | 20 demos |
+
+Only episodes the scripted expert finished (progress ≥ ``min_progress``) give acting/stabilizer/bimanual demos.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from buds import keys
+from buds.errors import ConfigError, UnknownNameError
+from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
+from buds.sim.env import ARMS, BudsEnv
+from buds.sim.roles import Roles
+from buds.sim.scripted import run_scripted_episode
+
+KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
+DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
+RESTAB_FRAMES = 100  # per rollout, as the paper
+MAX_ATTEMPT_FACTOR = 4  # give up after n * this many episodes
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """Args of :func:`run`.
+
+    Attributes:
+        task, kind, out: task name, dataset kind (:data:`KINDS`), output HDF5 file (appended to if it exists).
+        n: number of demos / images / rollouts (default: the paper's, :data:`DEFAULT_N`).
+        variant, start: object variant and start condition (Jacket Zip).
+        seed: first seed (default: the kind's block in :mod:`buds.seeds`).
+        width, height: image size.
+        noise: the scripted actor's action noise (fraction of the maximum action), for varied demos.
+        min_progress: episodes below this progress give no demos.
+    """
+
+    task: str
+    kind: str
+    out: Path
+    n: int | None = None
+    variant: str = "train"
+    start: str | None = None
+    seed: int | None = None
+    width: int = 160
+    height: int = 120
+    noise: float = 0.0
+    min_progress: float = 0.95
+    progress_bar: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise UnknownNameError("collection kind", self.kind, KINDS)
+        if self.n is not None and self.n < 1:
+            raise ConfigError(f"CollectConfig.n={self.n} must be ≥ 1")
+        if self.seed is not None and not 0 <= self.seed < EVAL_SEED_BASE:
+            raise ConfigError(f"CollectConfig.seed={self.seed}: training seeds must lie in [0, {EVAL_SEED_BASE})")
+        if not 0.0 <= self.noise <= 0.5:
+            raise ConfigError(f"CollectConfig.noise={self.noise} outside [0, 0.5]")
+
+    @property
+    def count(self) -> int:
+        return self.n or DEFAULT_N[self.kind]
+
+    @property
+    def first_seed(self) -> int:
+        return COLLECT_SEED_BASE[self.kind] if self.seed is None else self.seed
+
+
+class _Recorder:
+    """Observer that remembers the observation before each step and labels steps by the roles' phase."""
+
+    def __init__(self, roles: Roles, first_obs: dict, first_info: dict):
+        self.roles = roles
+        self.prev_obs, self.prev_info = first_obs, first_info
+        self.steps: list[tuple[str, dict, np.ndarray, dict, dict]] = []  # (phase, obs_before, action14, info_before, info)
+
+    def __call__(self, obs: dict, action14: np.ndarray, info: dict) -> None:
+        self.steps.append((self.roles.phase, self.prev_obs, np.asarray(action14, np.float32), self.prev_info, info))
+        self.prev_obs, self.prev_info = obs, info
+
+
+def _env_meta(env: BudsEnv, config: CollectConfig) -> dict:
+    return {
+        "env_name": f"buds/{config.task}",
+        "task": config.task,
+        "variant": config.variant,
+        "start": config.start,
+        "cameras": list(env.cameras),
+        "policy_cameras": list(env.task.policy_cameras),
+        "actor_space": env.task.actor_space,
+        "image_size": [config.width, config.height],
+        "control_hz": 10,
+        "kind": config.kind,
+    }
+
+
+def _obs_subset(obs: dict, cameras: tuple[str, ...]) -> dict:
+    out = {keys.image_key(c): obs[keys.image_key(c)] for c in cameras}
+    out[keys.PROPRIO] = obs[keys.PROPRIO]
+    out[keys.EE_POSE] = obs[keys.EE_POSE]
+    return out
+
+
+def _arm_slice(arm: str) -> slice:
+    k = ARMS.index(arm)
+    return slice(7 * k, 7 * k + 7)
+
+
+def _actor_action(env: BudsEnv, action14: np.ndarray) -> np.ndarray:
+    a = action14[_arm_slice(env.task.actor_arm)]
+    return a[3:6] if env.task.actor_space == "rpy" else a[0:3]
+
+
+def _segments(steps, phase: str):
+    """Runs of consecutive steps in ``phase``."""
+    run: list = []
+    for step in steps:
+        if step[0] == phase:
+            run.append(step)
+        elif run:
+            yield run
+            run = []
+    if run:
+        yield run
+
+
+def _between_stabilizations(steps, j: int) -> list:
+    """Steps after the ``j``-th stabilize motion (0-based) ends and before the next one starts."""
+    count, out = -1, []
+    previous = None
+    for step in steps:
+        if step[0] == "stabilize" and previous != "stabilize":
+            count += 1
+        if count == j and step[0] != "stabilize":
+            out.append(step)
+        previous = step[0]
+    return out
+
+
+def _region_mask(env: BudsEnv, camera: str, depth: np.ndarray, kind: str, point_world: np.ndarray) -> np.ndarray:
+    """Pixels (H, W) whose surface point is a valid stabilizing point (keypoint sets) or within 1.5 cm of the
+    grasp point (grasp sets)."""
+    cam = env.camera(camera)
+    vs, us = np.mgrid[0 : cam.height, 0 : cam.width]
+    uv = np.stack([us.ravel() + 0.5, vs.ravel() + 0.5], axis=1)
+    z = depth.ravel()
+    mask = np.zeros(z.shape, dtype=bool)
+    valid = z > 0
+    pts = cam.deproject(uv[valid], z[valid])
+    if kind == "keypoint":
+        mask[valid] = env.task.in_stabilize_region(env, pts)
+    else:
+        mask[valid] = np.linalg.norm(pts - point_world, axis=1) < 0.015
+    return mask.reshape(cam.height, cam.width)
+
+
+def run(config: CollectConfig) -> dict:
+    """Collect ``config.count`` items into ``config.out``; returns a summary (items, episodes, seeds used)."""
+    from tqdm import tqdm
+
+    from buds.data.episodes import EpisodeWriter
+    from buds.data.keypoints import KeypointSetWriter
+    from buds.data.restab import RestabSetWriter
+    from buds.sim.task import make_task
+
+    task_kwargs = {} if config.start is None else {"start": config.start}
+    probe = make_task(config.task, variant=config.variant, **task_kwargs)
+    cameras = tuple(dict.fromkeys((probe.keypoint_camera, *probe.policy_cameras)))
+    record_cameras = {
+        "acting": tuple(probe.policy_cameras),
+        "restab": tuple(probe.policy_cameras),
+        "stabilizer": cameras,
+        "bimanual": cameras,
+    }.get(config.kind, (probe.keypoint_camera,))
+    # Keypoint images cycle through the task's keypoint-training variants (Jacket Zip: three jackets).
+    variants = getattr(probe, "keypoint_variants", (config.variant,)) if config.kind == "keypoint" else (config.variant,)
+    # Keypoint and grasp sets need one image per (re)stabilize / pre-grasp: render on demand, not every step.
+    obs_cameras = () if config.kind in ("keypoint", "grasp") else record_cameras
+    envs = {
+        v: BudsEnv(config.task, variant=v, cameras=obs_cameras, width=config.width, height=config.height, **task_kwargs)
+        for v in variants
+    }
+    out = Path(config.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = _env_meta(next(iter(envs.values())), config)
+    if config.kind in ("acting", "stabilizer", "bimanual"):
+        writer = EpisodeWriter(out, meta)
+    elif config.kind == "restab":
+        writer = RestabSetWriter(out, cameras=record_cameras, meta=meta)
+    else:
+        writer = KeypointSetWriter(out, meta=meta)
+    made, episodes, seed = 0, 0, config.first_seed
+    bar = tqdm(total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar)
+    try:
+        while made < config.count:
+            if episodes >= config.count * MAX_ATTEMPT_FACTOR + 10:
+                raise ConfigError(
+                    f"collected only {made}/{config.count} {config.kind} items in {episodes} episodes: the scripted "
+                    f"expert rarely finishes {config.task} ({config.variant}); lower --min-progress or check the task"
+                )
+            env = envs[variants[episodes % len(variants)]]
+            obs, info = env.reset(seed=seed)
+            roles = Roles(env)
+            recorder = _Recorder(roles, obs, info)
+            roles.observers.append(recorder)
+            snapshots: list[dict] = []
+            if config.kind in ("keypoint", "grasp"):
+                roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
+            expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=config.noise)
+            late = None
+            if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
+                late = (episodes % max(env.task.num_subtasks - 1, 1), RESTAB_FRAMES // 2)
+            result = run_scripted_episode(env, "oracle", expert, roles=roles, late_restab=late)
+            episodes += 1
+            seed += 1
+            if config.kind in ("keypoint", "grasp"):
+                made += _write_snapshots(config, env, writer, snapshots, seed - 1, made)
+            else:
+                made += _write(config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made, late)
+            bar.n = min(made, config.count)
+            bar.refresh()
+    finally:
+        bar.close()
+        for env in envs.values():
+            env.close()
+        if hasattr(writer, "close"):
+            writer.close()
+    return {"task": config.task, "kind": config.kind, "items": made, "episodes": episodes, "out": str(out)}
+
+
+def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):
+    """Phase listener: when the stabilizer starts to (re)stabilize (``keypoint``) or the actor starts its
+    pre-grasp (``grasp``), render the keypoint camera and read the oracle — the scene just before the arm moves."""
+    phase = "stabilize" if kind == "keypoint" else "actor_grasp"
+    px_key, world_key = (
+        ("stabilize_point_px", "stabilize_point_world") if kind == "keypoint" else ("actor_grasp_px", "actor_grasp_world")
+    )
+    camera = env.task.keypoint_camera
+
+    def listen(new_phase: str) -> None:
+        if new_phase != phase:
+            return
+        oracle = env.task.oracle(env)
+        if oracle.get(px_key) is None:
+            return
+        rgb, depth = env.render_camera(camera, depth=True)
+        point = np.asarray(oracle[world_key], float)
+        cam = env.camera(camera)
+        snapshots.append(
+            {
+                "image": rgb,
+                "keypoint": np.asarray(oracle[px_key], np.float32),
+                "depth": depth,
+                "region": _region_mask(env, camera, depth, kind, point),
+                "point_world": point,
+                "K": cam.K,
+                "T_world_cam": cam.T_world_cam,
+            }
+        )
+
+    return listen
+
+
+def _write_snapshots(config, env, writer, snapshots, seed, made) -> int:
+    written = 0
+    for snap in snapshots[: config.count - made]:
+        image, keypoint = snap.pop("image"), snap.pop("keypoint")
+        writer.add(image, keypoint, camera=env.task.keypoint_camera, task=config.task, episode=seed, seed=seed, **snap)
+        written += 1
+    return written
+
+
+def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> int:
+    """Write what one episode gives for ``config.kind``; returns the number of items written."""
+    remaining = config.count - made
+    if config.kind == "restab":
+        acting = [s for s in _between_stabilizations(steps, late[0]) if s[0] == "act"]
+        if not acting:
+            return 0
+        labels = np.array([bool(s[3]["oracle"].get("restabilize_needed")) for s in acting])
+        if not labels.any():
+            return 0
+        first = int(np.argmax(labels))
+        start = max(0, first - (RESTAB_FRAMES - RESTAB_FRAMES // 2))
+        for k, (_, obs, _, _, _) in enumerate(acting[start : start + RESTAB_FRAMES]):
+            images = {c: obs[keys.image_key(c)] for c in cameras}
+            writer.add_step(images, int(k + start >= first), step=k + start)
+        writer.end_episode(seed)
+        return 1
+    if progress < config.min_progress:
+        return 0
+    if config.kind == "bimanual":
+        for _, obs, action, _, _ in steps:
+            writer.add_step(_obs_subset(obs, cameras), action, reward=0.0, done=False)
+        writer.end_episode({"seed": seed, "progress": progress})
+        return 1
+    phase = "act" if config.kind == "acting" else "stabilize"
+    written = 0
+    for segment in _segments(steps, phase):
+        if written >= remaining:
+            break
+        if config.kind == "stabilizer":
+            moving = [s for s in segment if np.linalg.norm(s[2][_arm_slice(env.task.stabilizer_arm)][:3]) > 1e-6]
+            segment = moving
+            if len(segment) < 2:
+                continue
+        for k, (_, obs, action, _, _) in enumerate(segment):
+            a = _actor_action(env, action) if config.kind == "acting" else action[_arm_slice(env.task.stabilizer_arm)][:3]
+            writer.add_step(_obs_subset(obs, cameras), a, reward=0.0, done=k == len(segment) - 1)
+        writer.end_episode({"seed": seed, "progress": progress})
+        written += 1
+    return written
