@@ -1,0 +1,1 @@
+"""The main job: collect → train → evaluate → report (``buds reproduce``)."""

@@ -1,0 +1,156 @@
+"""The reproduction report: tables shaped like the paper's Tables 1 and 2, a bar chart, a results file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from buds.pipeline.plan import FAILURE_LABELS, PAPER_TABLE1, PAPER_TABLE1_FAILURES, PAPER_TABLE2, TASKS
+
+TASK_TITLES = {
+    "pepper_grinder": "Pepper Grinder",
+    "jacket_zip": "Jacket Zip",
+    "marker_cap": "Marker Cap",
+    "cut_vegetable": "Cut Vegetable",
+}
+
+
+def _find(rows: list[dict], task: str, method: str, variant: str = "train", start: str = "") -> dict | None:
+    for r in rows:
+        if r["task"] == task and r["method"] == method and r["variant"] == variant and (r.get("start") or "") == start:
+            return r
+    return None
+
+
+def _pct(row: dict | None) -> str:
+    return "—" if row is None else f"{100 * row['mean']:.1f} ± {100 * row['std']:.0f}"
+
+
+def _paper(value) -> str:
+    return "—" if value is None else f"{value[0]:.1f} ± {value[1]:.0f}"
+
+
+def _failures(row: dict | None) -> str:
+    if row is None:
+        return "—"
+    return " / ".join(str(row["failures"].get(label, 0)) for label in FAILURE_LABELS)
+
+
+def _title(task: str, start: str) -> str:
+    return TASK_TITLES[task] + (f" ({start.capitalize()})" if start else "")
+
+
+def table1(rows: list[dict], tasks: tuple[str, ...]) -> str:
+    """Markdown of Table 1: success (%) ± std per method, ours beside the paper's, and BUDS failure counts."""
+    lines = [
+        "| Task | BC-Stabilizer | No-Restable | BUDS | Monolithic | Oracle | BUDS failures ŵˢ / πᵃ / fʳ / G |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for task in tasks:
+        starts = ("clean", "occluded") if task == "jacket_zip" else ("",)
+        for start in starts:
+            paper = PAPER_TABLE1[(task, start)]
+            cells = []
+            for method in ("bc-stabilizer", "no-restable", "buds"):
+                ours = _find(rows, task, method, start=start)
+                cells.append(f"{_pct(ours)} (paper {_paper(paper[method])})")
+            mono = _find(rows, task, "monolithic", start=start)
+            oracle = _find(rows, task, "oracle", start=start)
+            fails = PAPER_TABLE1_FAILURES[(task, start)]
+            cells += [
+                f"{_pct(mono)} (paper 0)",
+                _pct(oracle),
+                f"{_failures(_find(rows, task, 'buds', start=start))} (paper {' / '.join(map(str, fails))})",
+            ]
+            lines.append(f"| {_title(task, start)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def table2(rows: list[dict], tasks: tuple[str, ...]) -> str:
+    """Markdown of Table 2: BUDS on out-of-distribution objects, and 40-Demo on the hard ones."""
+    lines = [
+        "| Task | BUDS Easy | BUDS Hard | 40-Demo Hard | BUDS failures (Easy + Hard) ŵˢ / πᵃ / fʳ / G |",
+        "|---|---|---|---|---|",
+    ]
+    for task in tasks:
+        if task not in PAPER_TABLE2:
+            continue
+        start = "clean" if task == "jacket_zip" else ""
+        easy, hard, hard40, fails = PAPER_TABLE2[task]
+        e, h = _find(rows, task, "buds", "easy", start), _find(rows, task, "buds", "hard", start)
+        h40 = _find(rows, task, "buds-40demo", "hard", start)
+        counts = "—"
+        if e is not None and h is not None:
+            counts = " / ".join(str(e["failures"].get(k, 0) + h["failures"].get(k, 0)) for k in FAILURE_LABELS)
+        lines.append(
+            f"| {TASK_TITLES[task]} | {_pct(e)} (paper {_paper(easy)}) | {_pct(h)} (paper {_paper(hard)}) | "
+            f"{_pct(h40)} (paper {_paper(hard40)}) | {counts} (paper {' / '.join(map(str, fails))}) |"
+        )
+    return "\n".join(lines)
+
+
+def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
+    """Success ± std per task (and start) and method, on the training objects."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = ("oracle", "buds", "no-restable", "bc-stabilizer", "monolithic")
+    groups = [(t, s) for t in tasks for s in (("clean", "occluded") if t == "jacket_zip" else ("",))]
+    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(groups)), 3.6), dpi=110)
+    width = 0.8 / len(methods)
+    for k, method in enumerate(methods):
+        means, stds = [], []
+        for task, start in groups:
+            r = _find(rows, task, method, start=start)
+            means.append(np.nan if r is None else 100 * r["mean"])
+            stds.append(0 if r is None else 100 * r["std"])
+        x = np.arange(len(groups)) + (k - len(methods) / 2 + 0.5) * width
+        ax.bar(x, means, width, yerr=stds, capsize=2, label=method)
+    for i, (task, start) in enumerate(groups):
+        paper = PAPER_TABLE1[(task, start)]["buds"]
+        ax.plot([i - 0.4, i + 0.4], [paper[0]] * 2, "k--", lw=1, label="paper BUDS" if i == 0 else None)
+    ax.set_xticks(np.arange(len(groups)), [_title(t, s) for t, s in groups], fontsize=8)
+    ax.set_ylabel("task progress (%)")
+    ax.set_ylim(0, 110)
+    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.set_title("buds reproduce: success on the training objects (10 trials per bar)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_report(out: Path, results: dict) -> None:
+    """``report.md`` and ``success.png`` in ``out`` from a ``results.json`` object."""
+    from buds.pipeline.reproduce import stage_times
+
+    rows = results["rows"]
+    tasks = tuple(t for t in TASKS if t in results["tasks"])
+    bar_chart(rows, tasks, out / "success.png")
+    times = stage_times(out)
+    latency = [r["latency_ms"]["median"] for r in rows if r["method"] == "buds" and r["latency_ms"]["median"]]
+    text = f"""# buds reproduce — preset `{results["preset"]}`
+
+Success is the fraction of the task completed (the paper's metric), mean ± std over the trials of each row, in %;
+our figure first, the paper's real-robot figure in brackets. Failure counts use the oracles' attribution:
+ŵˢ = stabilized outside the valid region, πᵃ = acting policy, fʳ = a missed or spurious restabilize, G = a failed grasp.
+
+## Table 1 — the four tasks
+{table1(rows, tasks)}
+
+## Table 2 — out-of-distribution objects
+{table2(rows, tasks) if any(t in PAPER_TABLE2 for t in tasks) else "(no task with out-of-distribution objects was run)"}
+
+![success](success.png)
+
+## Time and latency
+Wall time {results["wall_s"] / 60:.1f} min for this run (stages finished in earlier runs are reused): collection
+{times["collect_s"] / 60:.1f} min, training {times["train_s"] / 60:.1f} min, evaluation {times["eval_s"] / 60:.1f} min
+(summed over every finished stage). BUDS decision latency (restab classifier + acting policy per step, plus the
+keypoint model when restabilizing), median per row: {", ".join(f"{x:.1f}" for x in latency) or "—"} ms.
+
+Rollout videos: `videos/<task>__<method>.mp4`. Every row's trials, seeds and failure labels: `eval/*.json`.
+"""
+    (out / "report.md").write_text(text)
