@@ -47,3 +47,11 @@ def test_missing_models_folder_is_a_clear_error(tmp_path, capsys):
         load_method("buds", tmp_path, make_task(TASK))
     assert main(["eval", "--task", TASK, "--method", "buds", "--models", str(tmp_path), "--trials", "1"]) == 2
     assert "buds train" in capsys.readouterr().err
+
+
+def test_start_condition_on_a_task_without_one_is_a_config_error():
+    from buds.errors import ConfigError
+    from buds.evaluation import EvalConfig
+
+    with pytest.raises(ConfigError, match="no start condition"):
+        EvalConfig(task=TASK, method="oracle", start="occluded").make_task()

@@ -14,9 +14,10 @@ from buds.sim.scripted import run_scripted_episode
 from buds.sim.task import make_task, task_names
 
 
-def test_oracle_on_probe_task_restabilizes_and_succeeds(tmp_path):
+@pytest.mark.parametrize("method", ["oracle", "oracle-pixels"])
+def test_oracle_on_probe_task_restabilizes_and_succeeds(tmp_path, method):
     result = run(
-        EvalConfig(task="probe_box", method="oracle", trials=1, width=64, height=48, video=str(tmp_path / "v.mp4"))
+        EvalConfig(task="probe_box", method=method, trials=1, width=64, height=48, video=str(tmp_path / "v.mp4"))
     )
     trial = result["trials"][0]
     assert trial["seed"] == 100_000
@@ -56,3 +57,30 @@ def test_oracle_method_matches_scripted_oracle(task):
     env.close()
     assert trial.progress == pytest.approx(scripted.progress, abs=0.1)
     assert trial.restabilizations == scripted.restabilizations
+
+
+def test_deprojected_oracle_pixels_hold_the_box():
+    from buds.policy.base import Components
+    from buds.policy.oracle import ExpertActing, OracleRestab, OracleStabilizePoint
+    from buds.runtime.loop import StabilizeActLoop
+
+    env = BudsEnv("probe_box", cameras=("overhead",), width=64, height=48)
+    obs, _ = env.reset(seed=5)
+    robot = SimRobot(env, obs)
+    expert = env.task.make_actor_expert(np.random.default_rng(5))
+    c = Components(ExpertActing(env, expert), OracleStabilizePoint(env, pixels_only=True), restab=OracleRestab(env))
+    log = StabilizeActLoop(robot, c).run()  # clear_view: the stabilizer's own gripper would hide the box
+    env.close()
+    holds = [e for e in log.events if e.state == "stabilize"]
+    assert holds[0].point_world[2] == pytest.approx(0.06, abs=0.005)  # the box's top face, seen by the depth camera
+    assert log.final_state == "done" and log.restabilizations == 1
+
+
+def test_top_down_grasp_points_are_raised_clear_of_the_table():
+    from buds.runtime.sim_robot import MIN_TOPDOWN_GRASP_Z_M, _clear_of_table
+    from buds.sim.workcell import R_DOWN
+
+    low = np.array([0.0, 0.5, 0.004])
+    assert _clear_of_table(low, R_DOWN)[2] == MIN_TOPDOWN_GRASP_Z_M
+    assert _clear_of_table(low, np.eye(3))[2] == 0.004  # a side grasp is left alone
+    assert _clear_of_table(np.array([0.0, 0.5, 0.05]), R_DOWN)[2] == 0.05

@@ -38,6 +38,7 @@ class FakeRobot:
         self.stabilizer_moves: list[np.ndarray] = []
         self.releases = 0
         self.actor_releases = 0
+        self.views_cleared: list[str] = []
         self.holding_actor = actor_grasped
         self.release_at: set[int] = set()  # acted-step counts at which the actor must let go
         self.hold_succeeds = True
@@ -75,6 +76,11 @@ class FakeRobot:
         self.steps += 4
         self.holding_actor = True
         return MotionResult(True, 4)
+
+    def clear_view(self, role):
+        self.views_cleared.append(role)
+        self.steps += 3
+        return MotionResult(True, 3)
 
     def act(self, action3):
         self.actions.append(np.asarray(action3))

@@ -79,10 +79,17 @@ class EvalConfig:
             raise ConfigError(f"EvalConfig.restab_threshold={self.restab_threshold}; allowed: (0, 1]")
 
     def make_task(self) -> Task:
-        kwargs = {"variant": self.variant}
-        if self.start:
-            kwargs["start"] = self.start
-        return make_task(self.task, **kwargs)
+        """The task instance (variant and start condition applied).
+
+        Raises:
+            UnknownNameError: unknown task, variant or start. ConfigError: the task has no start conditions.
+        """
+        if not self.start:
+            return make_task(self.task, variant=self.variant)
+        try:
+            return make_task(self.task, variant=self.variant, start=self.start)
+        except TypeError as exc:
+            raise ConfigError(f"task {self.task!r} takes no start condition (got --start {self.start!r})") from exc
 
 
 @dataclass

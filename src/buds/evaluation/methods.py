@@ -8,6 +8,10 @@
 | ``monolithic`` | ``monolithic`` | one BC-RNN, 14-D actions for both arms | — | — |
 | ``buds-40demo`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting_40`` | f^k | f^r | π^a (40 demos) |
 | ``oracle`` | nothing | oracle point | oracle | scripted expert |
+| ``oracle-pixels`` | nothing | oracle *pixel*, deprojected with depth | oracle | scripted expert |
+
+``oracle-pixels`` is a diagnostic, not a paper row: the learned pipeline's geometric upper bound (a perfect f^k
+and f^g still go through the depth image, so occlusion by an arm or a surface below the grasp height shows).
 
 \\* ``grasp`` is optional: without it the actor must already hold its tool (a task whose oracle never reports
 ``actor_grasped = False``), otherwise the episode fails with "no grasp model".
@@ -36,7 +40,8 @@ from buds.runtime.loop import LoopConfig
 from buds.sim.env import ARMS, BudsEnv
 from buds.sim.task import Task
 
-METHODS = ("buds", "bc-stabilizer", "no-restable", "monolithic", "buds-40demo", "oracle")
+METHODS = ("buds", "bc-stabilizer", "no-restable", "monolithic", "buds-40demo", "oracle", "oracle-pixels")
+ORACLE_METHODS = ("oracle", "oracle-pixels")
 # Sub-folders of MODELS/<task>/ each method needs (``grasp`` is optional everywhere).
 MODEL_PARTS = {
     "buds": ("keypoint", "restab", "acting"),
@@ -45,6 +50,7 @@ MODEL_PARTS = {
     "monolithic": ("monolithic",),
     "buds-40demo": ("keypoint", "restab", "acting_40"),
     "oracle": (),
+    "oracle-pixels": (),
 }
 OPTIONAL_PARTS = ("grasp",)
 
@@ -86,11 +92,12 @@ class Method:
     def components(self, env: BudsEnv, rng: np.random.Generator) -> Components:
         """The loop's components for one episode in ``env`` (oracles bind to it; ``rng`` feeds the expert)."""
         L = self.learned
-        if self.name == "oracle":
+        if self.name in ORACLE_METHODS:
+            pixels = self.name == "oracle-pixels"
             return Components(
                 acting=ExpertActing(env, env.task.make_actor_expert(rng, noise=0.0)),
-                keypoint=OracleStabilizePoint(env),
-                grasp=OracleGraspPoint(env),
+                keypoint=OracleStabilizePoint(env, pixels),
+                grasp=OracleGraspPoint(env, pixels),
                 restab=OracleRestab(env),
             )
         bc = self.name == "bc-stabilizer"
@@ -121,9 +128,10 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     if name not in METHODS:
         raise UnknownNameError("method", name, METHODS)
     loop_config = loop_config or LoopConfig()
-    if name == "oracle":
-        # The scripted expert tracks sim state across a restabilize, as run_scripted_episode does.
-        return Method(name, task, {}, replace(loop_config, reset_after_restab=False))
+    if name in ORACLE_METHODS:
+        # The scripted expert tracks sim state across a restabilize, as run_scripted_episode does; oracle world
+        # points need no clear view (oracle pixels do).
+        return Method(name, task, {}, replace(loop_config, reset_after_restab=False, clear_view=name != "oracle"))
     if not models_dir:
         raise CheckpointError(f"method {name!r} needs trained models: pass --models DIR (layout DIR/<task>/<part>/)")
     root = Path(models_dir) / task.name
@@ -152,4 +160,4 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     return Method(name, task, learned, loop_config)
 
 
-__all__ = ["METHODS", "MODEL_PARTS", "OPTIONAL_PARTS", "Method", "load_method"]
+__all__ = ["METHODS", "MODEL_PARTS", "ORACLE_METHODS", "OPTIONAL_PARTS", "Method", "load_method"]

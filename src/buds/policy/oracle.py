@@ -14,32 +14,38 @@ from buds.sim.env import BudsEnv
 from buds.sim.scripted import ActorExpert
 
 
-class OracleStabilizePoint:
+class OraclePoint:
+    """A point model from the task oracle's ``<key>_px`` / ``<key>_world``.
+
+    Args:
+        env: the environment.
+        key: ``"stabilize_point"`` (f^k) or ``"actor_grasp"`` (f^g).
+        pixels_only: give only the pixel, so the loop deprojects it with depth like a learned model's output
+            (the upper bound of the learned pipeline's geometry: occlusion, depth, grasp height).
+    """
+
+    def __init__(self, env: BudsEnv, key: str, pixels_only: bool = False):
+        self.env, self.key, self.pixels_only = env, key, bool(pixels_only)
+        self.camera = env.task.keypoint_camera
+
+    def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction:
+        o = self.env.task.oracle(self.env)
+        world = None if self.pixels_only else np.asarray(o[f"{self.key}_world"], float)
+        return KeypointPrediction(np.asarray(o[f"{self.key}_px"], float), self.camera, world)
+
+
+class OracleStabilizePoint(OraclePoint):
     """f^k from the task oracle: ``stabilize_point_px`` / ``stabilize_point_world``."""
 
-    def __init__(self, env: BudsEnv):
-        self.env = env
-        self.camera = env.task.keypoint_camera
-
-    def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction:
-        o = self.env.task.oracle(self.env)
-        return KeypointPrediction(
-            np.asarray(o["stabilize_point_px"], float), self.camera, np.asarray(o["stabilize_point_world"], float)
-        )
+    def __init__(self, env: BudsEnv, pixels_only: bool = False):
+        super().__init__(env, "stabilize_point", pixels_only)
 
 
-class OracleGraspPoint:
+class OracleGraspPoint(OraclePoint):
     """f^g from the task oracle: ``actor_grasp_px`` / ``actor_grasp_world``."""
 
-    def __init__(self, env: BudsEnv):
-        self.env = env
-        self.camera = env.task.keypoint_camera
-
-    def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction:
-        o = self.env.task.oracle(self.env)
-        return KeypointPrediction(
-            np.asarray(o["actor_grasp_px"], float), self.camera, np.asarray(o["actor_grasp_world"], float)
-        )
+    def __init__(self, env: BudsEnv, pixels_only: bool = False):
+        super().__init__(env, "actor_grasp", pixels_only)
 
 
 class OracleRestab:

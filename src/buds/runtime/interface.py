@@ -69,6 +69,10 @@ class BimanualRobot(Protocol):
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
         """Actor: reach the pre-grasp above ``point_world`` and grasp."""
 
+    def clear_view(self, role: str) -> MotionResult:
+        """Move the ``"actor"`` or ``"stabilizer"`` out of the keypoint camera's view (e.g. to its start pose)
+        if it holds nothing; an arm that holds something stays."""
+
     def act(self, action3: np.ndarray) -> None:
         """Actor: one control step in the task's 3-D action space."""
 

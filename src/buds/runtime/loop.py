@@ -122,6 +122,11 @@ class LoopConfig:
         stabilizer_policy_max_steps: step cap of a BC-Stabilizer approach.
         reset_after_restab: reset π^a after each restabilize (a fresh acting segment, as the demos are). The
             scripted expert of the ``oracle`` method tracks sim state across a restabilize and keeps its state.
+        clear_view: before f^g looks, move the empty-handed actor out of the keypoint camera's view; when
+            restabilizing, release first, move the stabilizer out of view, then let f^k look. An arm that has just
+            let go hovers over the scene and occludes the next point, whose depth would then be the arm's (a
+            restabilizing stabilizer sees its own gripper). Without it, f^k looks while the old hold is kept.
+            Oracle points need no image.
     """
 
     max_keypoint_tries: int = 3
@@ -129,6 +134,7 @@ class LoopConfig:
     max_grasp_tries: int = 2
     stabilizer_policy_max_steps: int = 80
     reset_after_restab: bool = True
+    clear_view: bool = True
 
     def __post_init__(self):
         for name in ("max_keypoint_tries", "max_stabilize_tries", "max_grasp_tries", "stabilizer_policy_max_steps"):
@@ -321,6 +327,8 @@ class StabilizeActLoop:
         if self._grasp_tries >= self.config.max_grasp_tries:
             self._end(LoopState.FAILED, f"actor grasp failed {self._grasp_tries} times")
             return
+        if self.config.clear_view:
+            self.robot.clear_view("actor")
         obs = self.robot.observe()
         t0 = time.perf_counter()
         pred = self.c.grasp.predict(obs)
@@ -378,17 +386,24 @@ class StabilizeActLoop:
         self._event(restab=fire, restab_prob=prob, latency_ms=latency)
 
     def _restabilize(self) -> None:
-        """The actor pauses; the stabilizer takes a fresh point (predicted while still holding the old one)."""
+        """The actor pauses; the stabilizer takes a fresh point (see ``LoopConfig.clear_view`` for the order)."""
         self._restabilizing = True
         if self.c.stabilizer_policy is not None:
-            self.robot.release()
-            self.hold_point = None
+            self._release()
             self.c.stabilizer_policy.reset()
             self.state = LoopState.STABILIZE
             return
+        if self.config.clear_view and self.hold_point is not None:
+            self._release()
+            self.robot.clear_view("stabilizer")
         point, _ = self._predict()
         if point is None:
             return
-        self.robot.release()
+        if self.hold_point is not None:
+            self._release()
         self._target = point
         self.state = LoopState.STABILIZE
+
+    def _release(self) -> None:
+        self.robot.release()
+        self.hold_point = None

@@ -19,6 +19,10 @@ from buds.sim.roles import APPROACH_HEIGHT_M, MoveResult, Observer, Roles
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
+# The pads reach 12 mm below the TCP along the approach axis: a top-down grasp lower than this (plus 2 mm)
+# drives them into the table. Deprojected keypoints lie on the visible surface, which for thin objects (a 3 cm
+# marker on its side) is below that height, so top-down grasp points are raised to it.
+MIN_TOPDOWN_GRASP_Z_M = 0.014
 
 
 def _result(r: MoveResult, **info: Any) -> MotionResult:
@@ -40,6 +44,7 @@ class SimRobot:
         self.roles = Roles(env, observers)
         self.roles.obs = obs
         self.budget = int(budget or env.task.max_steps)
+        self._start_pose = {arm: env.tcp_pose(arm) for arm in (self.roles.actor, self.roles.stabilizer)}
 
     @property
     def steps(self) -> int:
@@ -62,7 +67,9 @@ class SimRobot:
     def hold(self, point_world: np.ndarray) -> MotionResult:
         point = np.asarray(point_world, float)
         in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
-        return _result(self.roles.hold(point), point_in_region=in_region)
+        if not self.env.task.stabilizer_carries:
+            point = _clear_of_table(point, self.env.task.stabilizer_grasp_rot())
+        return _result(self.roles.hold(point), point_in_region=in_region, hold_point=point.tolist())
 
     def release(self) -> MotionResult:
         return _result(self.roles.release())
@@ -78,7 +85,17 @@ class SimRobot:
 
     # --- actor ----------------------------------------------------------------------------------------
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
-        return _result(self.roles.actor_grasp(np.asarray(point_world, float)))
+        point = _clear_of_table(np.asarray(point_world, float), self.env.task.actor_grasp_rot())
+        return _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
+
+    def clear_view(self, role: str) -> MotionResult:
+        """Move an empty-handed arm back to its start pose, out of the overhead camera's view of the table (the
+        task's parking pose is not always reachable back from)."""
+        arm = {"actor": self.roles.actor, "stabilizer": self.roles.stabilizer}[role]
+        if self.env.grasp.held[arm]:
+            return MotionResult(True, 0, f"{role} holds something; not moved")
+        pos, rot = self._start_pose[arm]
+        return _result(self.roles.move(arm, pos, rot, max_steps=40, tol_m=0.01))
 
     def act(self, action3: np.ndarray) -> None:
         self.roles.act(np.asarray(action3, float))
@@ -115,6 +132,14 @@ class SimRobot:
         out: dict[str, Any] = {k: _plain(o[k]) for k in ANNOTATION_KEYS if k in o}
         out["progress"] = self.progress()
         return out
+
+
+def _clear_of_table(point: np.ndarray, grasp_rot: np.ndarray) -> np.ndarray:
+    """``point`` raised to :data:`MIN_TOPDOWN_GRASP_Z_M` when the grasp approaches from above (else unchanged)."""
+    if grasp_rot[2, 2] < -0.9 and point[2] < MIN_TOPDOWN_GRASP_Z_M:
+        point = point.copy()
+        point[2] = MIN_TOPDOWN_GRASP_Z_M
+    return point
 
 
 def _plain(v: Any) -> Any:
