@@ -9,6 +9,11 @@ explicit contact pair whose faces are only a few millimetres wide, so only an al
 on with more than the fit force drives the plug to the end of its travel: the cap is then seated (aligned within
 3 mm and 8°) and a weld switched on at the pose the contact produced keeps it on the marker. A misaligned cap misses
 the plug and jams against the barrel's shoulder; an unheld marker slides away long before the fit force is reached.
+MuJoCo's dry friction is a soft constraint: below the fit force the plug creeps ≈ 0.3 mm/s (measured with the
+armature and ``solimpfriction`` used here), so a seat needs the fit force, not just patience.
+
+Roles. The stabilizer holds the marker being capped on its barrel; a hold on the tip section (the ``poor`` point)
+puts the pads where the cap must go and blocks it. Parameters per variant are in :data:`VARIANTS`.
 """
 
 from __future__ import annotations
@@ -97,10 +102,6 @@ def _f(v) -> str:
     return " ".join(f"{x:.6g}" for x in np.atleast_1d(v))
 
 
-def _rgba(c) -> str:
-    return _f(c)
-
-
 @register_task("marker_cap")
 class MarkerCap(Task):
     """Cap three markers lying on the table, bottom (low y) to top; restabilize after each cap.
@@ -143,7 +144,6 @@ class MarkerCap(Task):
         vis_size = (lambda half, rad: _f([half, rad, rad])) if s.flat else (lambda half, rad: _f([rad, half]))
         orient = "" if s.flat else ' quat="0.707107 0 0.707107 0"'
         body, cap = s.body_rgba[i], s.cap_rgba[i]
-        band = f"{_rgba(cap)}"
         I_long = s.mass * (L**2 + 4 * r**2) / 12
         I_ax = s.mass * 8 * r**2 / 12
         return (
@@ -157,9 +157,9 @@ class MarkerCap(Task):
             f'pos="{L / 2 - s.tip_length / 2} 0 0" contype="1" conaffinity="0" group="3" '
             f'friction="{s.friction} 0.005 0.0001" priority="1"/>'
             f'<geom type="{shape}" size="{vis_size(self.barrel_half, r)}" pos="{-s.tip_length / 2} 0 0"{orient} '
-            f'rgba="{_rgba(body)}" class="visual"/>'
+            f'rgba="{_f(body)}" class="visual"/>'
             f'<geom type="{shape}" size="{vis_size(0.006, r * 1.02)}" pos="{-L / 2 + 0.012} 0 0"{orient} '
-            f'rgba="{band}" class="visual"/>'
+            f'rgba="{_f(cap)}" class="visual"/>'
             f'<geom type="{shape}" size="{vis_size(s.tip_length / 2, rt)}" pos="{L / 2 - s.tip_length / 2} 0 0"'
             f'{orient} rgba="0.92 0.92 0.9 1" class="visual"/>'
             f'<site name="marker{i}/tip" pos="{L / 2} 0 0" size="0.002"/>'
@@ -190,10 +190,10 @@ class MarkerCap(Task):
             f'contype="1" conaffinity="2" group="3" friction="{s.friction} 0.005 0.0001" priority="1"/>'
             f'<geom name="cap{i}/stop" type="box" size="0.001 {STOP_HALF_M} {STOP_HALF_M}" '
             f'pos="{mouth_x + 0.001} 0 0" contype="0" conaffinity="0" group="3"/>'
-            f'<geom type="{shape}" size="{vis}" pos="0 0 {r - h}"{orient} rgba="{_rgba(s.cap_rgba[i])}" '
+            f'<geom type="{shape}" size="{vis}" pos="0 0 {r - h}"{orient} rgba="{_f(s.cap_rgba[i])}" '
             f'class="visual"/>'
             f'<geom type="box" size="{_f([0.012, 0.0015, 0.0015])}" pos="0.004 0 {2 * r - h}" '
-            f'rgba="{_rgba(s.cap_rgba[i])}" class="visual"/>'
+            f'rgba="{_f(s.cap_rgba[i])}" class="visual"/>'
             f'<site name="cap{i}/mouth" pos="{mouth_x} 0 0" size="0.002"/>'
             "</body>"
         )
@@ -374,7 +374,7 @@ class MarkerCap(Task):
             ),
             "actor_grasp_world": grasp,
             "actor_grasp_px": px[1],
-            "actor_grasped": held_cap == i and not self.seated[i],
+            "actor_grasped": bool(held_cap == i and not self.seated[i]),
             "stabilizer_grasped": held_marker is not None,
             "stabilizer_in_region": bool(held_marker == i and self.in_stabilize_region(env, tcp[None])[0]),
             "subtask": i,
