@@ -141,3 +141,18 @@ def test_direct_policy_runs_to_budget():
     log = run_direct(robot, FakePolicy(action=np.zeros(14)))
     assert log.final_state == "failed" and len(log.events) == 7
     assert all(e.state == LoopState.ACT.value and e.latency_ms is not None for e in log.events)
+
+
+def test_a_robot_that_never_moves_cannot_spin_the_loop():
+    class StuckRelease(FakeRobot):
+        def actor_release_needed(self):
+            return True  # and release_actor takes no step
+
+        def release_actor(self):
+            from buds.runtime.interface import MotionResult
+
+            return MotionResult(True, 0)
+
+    robot = StuckRelease(budget=40, actor_grasped=True)
+    log = StabilizeActLoop(robot, Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE))).run()
+    assert log.final_state == "failed" and "budget" in log.reason

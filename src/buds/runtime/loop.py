@@ -47,6 +47,7 @@ class LoopState(enum.Enum):
 
 
 TERMINAL = (LoopState.DONE, LoopState.FAILED)
+MAX_IDLE_ITERATIONS = 20
 
 
 class KeypointRefused(Exception):
@@ -211,6 +212,7 @@ class StabilizeActLoop:
     # --- driver ---------------------------------------------------------------------------------------
     def run(self) -> EpisodeLog:
         """Run until DONE or FAILED; returns the episode log."""
+        idle = 0  # iterations in a row that took no control step
         while self.state not in TERMINAL:
             if self.robot.is_done():
                 self._end(LoopState.DONE, "task complete")
@@ -218,6 +220,7 @@ class StabilizeActLoop:
             if self.robot.steps >= self.robot.budget:
                 self._end(LoopState.FAILED, f"step budget of {self.robot.budget} exhausted")
                 break
+            before = self.robot.steps
             {
                 LoopState.PREDICT_KEYPOINT: self._predict_keypoint,
                 LoopState.STABILIZE: self._stabilize,
@@ -225,6 +228,12 @@ class StabilizeActLoop:
                 LoopState.ACT: self._act,
                 LoopState.RESTABILIZE: self._restabilize,
             }[self.state]()
+            idle = idle + 1 if self.robot.steps == before else 0
+            if idle >= MAX_IDLE_ITERATIONS and self.state not in TERMINAL:
+                # A robot that keeps answering without moving (e.g. a release that is already done) must not
+                # spin the loop forever: spend a step so the budget still bounds the episode.
+                self.robot.wait()
+                idle = 0
         self.log.steps = self.robot.steps
         self.log.progress = self.robot.progress()
         return self.log
