@@ -50,13 +50,16 @@ if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
 
 NX, NY = 6, 10  # cloth vertices across (x) and along the zipper (y)
-GRASP_RADIUS_M = 0.02  # the stabilizer's closed gripper pins the vertices this close to its TCP (horizontally)
-HOLD_HEIGHT_M = 0.015  # TCP height of a pin: pad bottoms on the table, pinching the cloth
+GRASP_RADIUS_M = 0.025  # the stabilizer's closed gripper pins the vertices this close to its TCP (horizontally)
+HOLD_HEIGHT_M = 0.019  # TCP height of a pin: pad bottoms just above the cloth (they press it, not sweep it)
 SLIDER_HEIGHT_M = 0.008  # slider centre above the tape vertices
 TAB_HEIGHT_M = 0.03  # the actor grasps the pull tab here (above the cloth, so its pads never drag the cloth)
 PIN_BELOW_M = 0.035  # the oracle pins this far (along the tape) below the slider
 PIN_INSET_M = 0.012  # ... and this far inside the cloth from the tape
 STARTS = ("clean", "occluded")
+PAD_HALF_HEIGHT_M = 0.012  # the gripper pads extend this far below the TCP
+CLOTH_RADIUS_M = 0.003
+PRESS_GAP_M = 0.004  # pads this close above the cloth press it onto the table
 GRASP_Z_M = 0.003 + TAB_HEIGHT_M  # the actor's TCP height while pulling (tape vertices lie at z ≈ 0.003)
 
 
@@ -80,9 +83,9 @@ class JacketSpec:
     friction: float = 0.5
     edge_solref: float = 0.01
     zip_force_n: float = 3.0
-    jam_stretch_m: float = 0.008
+    jam_stretch_m: float = 0.0065
     jam_kink_rad: float = 0.6
-    restab_m: float = 0.11
+    restab_m: float = 0.09
 
 
 JACKETS = {
@@ -100,7 +103,7 @@ JACKETS = {
         friction=0.35,
         edge_solref=0.012,
         zip_force_n=3.6,
-        jam_stretch_m=0.012,
+        jam_stretch_m=0.009,
         restab_m=0.08,
     ),
 }
@@ -116,7 +119,7 @@ class JacketZip(Task):
 
     policy_cameras = ("overhead", "side")
     variants = tuple(JACKETS)
-    max_steps = 400
+    max_steps = 450
     needs_substep = True
 
     # Engagement spring of the slider on the tape.
@@ -165,13 +168,15 @@ class JacketZip(Task):
             # A loose fold of the same cloth lying over part of the zipper (hides it; the slider runs under it).
             flap = (
                 f'<flexcomp name="jzflap" type="grid" count="3 3 1" spacing="0.035 0.04 0.01" pos="0.1 0.6 0.012" '
-                f'dim="2" mass="0.03" radius="0.003" rgba="{_fmt(spec.rgba)} 1" dof="full">'
+                f'dim="2" mass="0.03" radius="0.003" rgba="{_fmt(0.8 * np.asarray(spec.rgba))} 1" dof="full">'
                 f'<edge equality="true" solref="{spec.edge_solref} 1"/>'
                 f'<contact condim="3" solref="0.004 1" solimp="0.95 0.99 0.001" friction="{spec.friction} 0.005 '
                 '0.0001" selfcollide="none" contype="8" conaffinity="5"/>'
                 "</flexcomp>"
             )
         graspable = tuple(f"jacket_{i}" for i in range(NX * NY)) + ("jz_slider",)
+        if self.start == "occluded":
+            graspable += tuple(f"jzflap_{i}" for i in range(9))
         return TaskXml(worldbody=cloth + slider + flap, graspable=graspable)
 
     def bind(self, model: mujoco.MjModel) -> None:
@@ -197,10 +202,13 @@ class JacketZip(Task):
         assert grid_ref[0, 1, 1] > grid_ref[0, 0, 1] and grid_ref[1, 0, 0] > grid_ref[0, 0, 0], "grid order"
         self._overhead_cam = model.camera("overhead").id
         self._overhead_fovy = float(model.cam_fovy[self._overhead_cam])
-        self._pad_geoms = {
-            arm: {model.geom(f"{arm}/pad_a").id, model.geom(f"{arm}/pad_b").id} for arm in ("left", "right")
-        }
-        self._cloth_flex = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, "jacket")
+        # Bodies a pin may take: the jacket's vertices and, in the occluded start, the fold's.
+        self._pin_names = [f"jacket_{i}" for i in range(NX * NY)]
+        self._pin_body = list(self._vert_body)
+        if self._flap_body is not None:
+            self._pin_names += [f"jzflap_{i}" for i in range(9)]
+            self._pin_body += list(self._flap_body)
+        self._pin_body = np.array(self._pin_body)
         self._cam_info: CameraInfo | None = None
 
     # --- episode -----------------------------------------------------------------------------------------
@@ -322,24 +330,16 @@ class JacketZip(Task):
     def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
         if arm == self.actor_arm:
             return [b for b in touching if b == "jz_slider"]
-        # The stabilizer pins cloth: pads closed on the cloth lying on the table.
-        if env.gripper_opening(arm) > 0.01 or not self._pads_touch_cloth(env, arm):
+        # The stabilizer pins cloth: its closed pads press on the cloth lying on the table. The pads' sweep is not
+        # simulated as contact (a coarse cloth would buckle under it); the pin welds the vertices between them.
+        if env.gripper_opening(arm) > 0.01:
             return []
         tcp, _ = env.tcp_pose(arm)
-        verts = env.data.xpos[self._vert_body]
+        verts = env.data.xpos[self._pin_body]
         dist = np.linalg.norm(verts[:, :2] - tcp[:2], axis=1)
-        near = np.flatnonzero((dist < GRASP_RADIUS_M) & (verts[:, 2] < tcp[2] + 0.01))
-        return [f"jacket_{i}" for i in near]
-
-    def _pads_touch_cloth(self, env: BudsEnv, arm: str) -> bool:
-        pads = self._pad_geoms[arm]
-        d = env.data
-        for c in d.contact[: d.ncon] if d.ncon else ():
-            if (c.geom[0] in pads and c.flex[1] == self._cloth_flex) or (
-                c.geom[1] in pads and c.flex[0] == self._cloth_flex
-            ):
-                return True
-        return False
+        pad_bottom = tcp[2] - PAD_HALF_HEIGHT_M
+        near = np.flatnonzero((dist < GRASP_RADIUS_M) & (pad_bottom - (verts[:, 2] + CLOTH_RADIUS_M) < PRESS_GAP_M))
+        return [self._pin_names[i] for i in near]
 
     # --- oracles -----------------------------------------------------------------------------------------
     def _overhead(self, env: BudsEnv) -> CameraInfo:
@@ -360,28 +360,25 @@ class JacketZip(Task):
         q = p + inward * n
         return np.array([q[0], q[1], HOLD_HEIGHT_M])
 
-    def _held_s(self, env: BudsEnv) -> float | None:
-        held = env.grasp.held[self.stabilizer_arm]
-        idx = [int(b.split("_")[1]) for b in held if b.startswith("jacket_")]
-        if not idx:
-            return None
-        return float(np.mean([(i % NY) * self.spec.spacing_m[1] for i in idx]))
-
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def _track_coords(self, env: BudsEnv, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Material coordinate along the tape (m), horizontal distance to it (m) and whether each point (N, 3) lies
+        on the cloth side of the tape."""
         pts = np.atleast_2d(np.asarray(points_world, float))
         track = env.data.xpos[self._track]
-        sy = self.spec.spacing_m[1]
         a, b = track[:-1, :2], track[1:, :2]
         ab = b - a
         rel = pts[:, None, :2] - a[None]
         w = np.clip((rel * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-        foot = a[None] + w[..., None] * ab[None]
-        dist = np.linalg.norm(pts[:, None, :2] - foot, axis=-1)
+        dist = np.linalg.norm(rel - w[..., None] * ab[None], axis=-1)
         j = np.argmin(dist, axis=1)
-        lat = dist[np.arange(len(pts)), j]
-        sigma = (j + w[np.arange(len(pts)), j]) * sy
-        cross = ab[j, 0] * rel[np.arange(len(pts)), j, 1] - ab[j, 1] * rel[np.arange(len(pts)), j, 0]
-        inside = cross >= -0.005  # on the cloth side of the tape (left of its direction)
+        n = np.arange(len(pts))
+        sigma = (j + w[n, j]) * self.spec.spacing_m[1]
+        cross = ab[j, 0] * rel[n, j, 1] - ab[j, 1] * rel[n, j, 0]
+        return sigma, dist[n, j], cross >= -0.005
+
+    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+        pts = np.atleast_2d(np.asarray(points_world, float))
+        sigma, lat, inside = self._track_coords(env, pts)
         lo = self._s - self.spec.restab_m
         hi = max(self._s - 0.01, 0.01)
         return (lat < 0.03) & inside & (sigma >= lo) & (sigma <= hi) & (pts[:, 2] < 0.05)
@@ -394,11 +391,11 @@ class JacketZip(Task):
         slider = env.data.xpos[self._slider]
         grasp_pt = slider + np.array([0.0, -0.004, TAB_HEIGHT_M - SLIDER_HEIGHT_M])
         uv, _ = cam.project(np.stack([point, grasp_pt]))
-        held_s = self._held_s(env)
         tcp, _ = env.tcp_pose(self.stabilizer_arm)
-        held = bool(env.grasp.held[self.stabilizer_arm])
+        held = any(b.startswith("jacket_") for b in env.grasp.held[self.stabilizer_arm])
         in_region = held and bool(self.in_stabilize_region(env, tcp[None])[0])
-        restab = held_s is not None and (self._s - held_s) > self.spec.restab_m and self.progress(env) < 1.0
+        held_s = self._track_coords(env, tcp[None])[0][0]
+        restab = held and (self._s - held_s) > self.spec.restab_m and self.progress(env) < 1.0
         return {
             "stabilize_point_world": point,
             "stabilize_point_px": uv[0],

@@ -1,0 +1,177 @@
+"""Jacket Zip: the slider zips only while the cloth next to it is pinned; a far pin stretches the tape and jams."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import buds  # noqa: F401  (registers the environments)
+from buds.sim.env import BudsEnv
+from buds.sim.roles import Roles
+from buds.sim.scripted import run_scripted_episode
+from buds.sim.tasks.jacket_zip import JACKETS, JacketZip
+
+MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
+
+
+def _env(variant: str = "train", start: str = "clean") -> BudsEnv:
+    return BudsEnv("jacket_zip", variant=variant, start=start, cameras=(), depth=False)
+
+
+def _episode(condition: str, seed: int, variant: str = "train", start: str = "clean", observers=None):
+    env = _env(variant, start)
+    try:
+        env.reset(seed=seed)
+        expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919))
+        return run_scripted_episode(env, condition, expert, observers=observers)
+    finally:
+        env.close()
+
+
+def _pull(env: BudsEnv, roles: Roles, steps: int) -> None:
+    expert = env.task.make_actor_expert(np.random.default_rng(0))
+    expert.reset(env)
+    for _ in range(steps):
+        roles.act(expert.action(env))
+
+
+def test_unpinned_jacket_drags_with_the_slider():
+    """No hold: the zipper's resistance exceeds the cloth's friction, so the whole jacket slides and nothing zips."""
+    env = _env()
+    env.reset(seed=0)
+    task: JacketZip = env.task
+    roles = Roles(env)
+    roles.park(roles.stabilizer)
+    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    hem0 = env.data.xpos[task._track[0]].copy()
+    _pull(env, roles, 30)
+    drag = np.linalg.norm(env.data.xpos[task._track[0]] - hem0)
+    env.close()
+    assert drag > 0.04, drag
+    assert task.progress(env) < 0.05
+
+
+def test_pinned_next_to_the_slider_it_zips():
+    env = _env()
+    env.reset(seed=0)
+    task: JacketZip = env.task
+    roles = Roles(env)
+    assert roles.hold(task.oracle(env)["stabilize_point_world"]).success
+    assert task.oracle(env)["stabilizer_in_region"]
+    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    hem0 = env.data.xpos[task._track[0]].copy()
+    _pull(env, roles, 30)
+    drag = np.linalg.norm(env.data.xpos[task._track[0]] - hem0)
+    env.close()
+    assert task.progress(env) > 0.15
+    assert drag < 0.01, drag
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_oracle_zips_to_the_collar(seed):
+    result = _episode("oracle", seed)
+    assert result.progress >= 0.95, result
+    assert result.restabilizations >= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("condition", ["none", "poor"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_a_good_pin_it_fails(condition, seed):
+    assert _episode(condition, seed).progress <= 0.40
+
+
+@pytest.mark.slow
+def test_one_pin_at_the_hem_jams_part_way():
+    assert _episode("no_restab", 0).progress <= 0.60
+
+
+def test_check_env_passes_without_warnings():
+    env = gym.make("buds:buds/JacketZip-v0").unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert not caught, [str(w.message) for w in caught]
+
+
+def test_same_seed_same_rollout():
+    def rollout():
+        env = BudsEnv("jacket_zip", cameras=("overhead",), depth=False)
+        obs, _ = env.reset(seed=4)
+        frames, prog = [obs["overhead_rgb"]], []
+        rng = np.random.default_rng(0)
+        for _ in range(4):
+            a = rng.uniform(-0.02, 0.02, 14).astype(np.float32)
+            obs, _, _, _, info = env.step(a)
+            frames.append(obs["overhead_rgb"])
+            prog.append(info["progress"])
+        cloth = env.data.xpos[env.task._vert_body].copy()
+        env.close()
+        return frames, prog, cloth
+
+    a, b = rollout(), rollout()
+    assert all(np.array_equal(x, y) for x, y in zip(a[0], b[0], strict=True))
+    assert a[1] == b[1]
+    np.testing.assert_array_equal(a[2], b[2])
+
+
+@pytest.mark.parametrize("variant", list(JACKETS))
+def test_every_variant_builds_and_resets(variant):
+    env = _env(variant, start="occluded" if variant == "hard" else "clean")
+    env.reset(seed=0)
+    o = env.task.oracle(env)
+    assert o["subtask"] == 0 and not o["restabilize_needed"]
+    assert env.task.in_stabilize_region(env, o["stabilize_point_world"][None])[0]
+    assert not env.task.in_stabilize_region(env, o["poor_point_world"][None])[0]
+    env.close()
+
+
+def test_variants_differ_in_dynamics_and_appearance():
+    dyn = {v: (s.spacing_m, s.mass_kg, s.friction, s.edge_solref, s.zip_force_n) for v, s in JACKETS.items()}
+    assert len(set(dyn.values())) == len(dyn)
+    assert len({s.rgba for s in JACKETS.values()}) == len(JACKETS)
+    easy, hard, train = JACKETS["easy"], JACKETS["hard"], JACKETS["train"]
+    assert hard.friction < train.friction and hard.edge_solref > train.edge_solref  # softer, more slippery
+    assert hard.zip_force_n > train.zip_force_n  # stiffer zipper
+    assert easy.edge_solref != train.edge_solref and easy.friction != train.friction
+
+
+def test_region_mask_is_vectorised():
+    env = _env()
+    env.reset(seed=2)
+    xs, ys = np.meshgrid(np.linspace(-0.3, 0.3, 31), np.linspace(0.35, 0.75, 21))
+    pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.01)], 1)
+    mask = env.task.in_stabilize_region(env, pts)
+    env.close()
+    assert mask.shape == (len(pts),) and mask.dtype == bool
+    assert 0 < mask.sum() < 0.1 * len(pts)
+
+
+def test_progress_bounded_and_nothing_teleports():
+    env = _env(start="occluded")
+    env.reset(seed=1)
+    task: JacketZip = env.task
+    prev = {"cloth": env.data.xpos[task._vert_body].copy(), "slider": env.data.xpos[task._slider].copy()}
+    worst = [0.0]
+
+    def watch(obs, action, info):
+        assert 0.0 <= info["progress"] <= 1.0
+        cloth, slider = env.data.xpos[task._vert_body], env.data.xpos[task._slider]
+        worst[0] = max(
+            worst[0], np.linalg.norm(cloth - prev["cloth"], axis=1).max(), np.linalg.norm(slider - prev["slider"])
+        )
+        prev["cloth"], prev["slider"] = cloth.copy(), slider.copy()
+
+    expert = task.make_actor_expert(np.random.default_rng(1))
+    run_scripted_episode(env, "oracle", expert, observers=[watch], max_steps=90)
+    env.close()
+    assert worst[0] < MAX_STEP_DISPLACEMENT_M, worst[0]
+
+
+def test_unknown_start_lists_the_valid_ones():
+    with pytest.raises(Exception, match="occluded"):
+        JacketZip(start="folded")
