@@ -27,6 +27,8 @@ def resize_uint8(images: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Resize uint8 (N, H, W, 3) images to ``size=(w, h)``, returning uint8 (N, h, w, 3)."""
     if (images.shape[2], images.shape[1]) == tuple(size):
         return images
+    if len(images) == 0:
+        return np.zeros((0, size[1], size[0], *images.shape[3:]), dtype=np.uint8)
     out = []
     for start in range(0, len(images), 256):  # bounded memory
         x = to_tensor(images[start : start + 256], size)

@@ -1,0 +1,63 @@
+"""Collection in simulation: every dataset kind from scripted episodes, checked with the data tools."""
+
+import numpy as np
+import pytest
+
+from buds.collection import CollectConfig, run
+from buds.data.episodes import read_episodes
+from buds.data.keypoints import read_keypoint_set
+from buds.data.restab import read_restab_set
+from buds.data.validate import validate
+from buds.errors import ConfigError, UnknownNameError
+
+pytestmark = pytest.mark.slow
+TASK = "marker_cap"
+
+
+def _collect(tmp_path, kind, n):
+    out = tmp_path / f"{kind}.hdf5"
+    summary = run(CollectConfig(task=TASK, kind=kind, out=out, n=n, progress_bar=False))
+    assert summary["items"] == n
+    assert validate(out) == [], validate(out)
+    return out
+
+
+def test_keypoint_set_labels_the_oracle_point_inside_its_region(tmp_path):
+    ks = read_keypoint_set(_collect(tmp_path, "keypoint", 3))
+    assert len(ks) == 3
+    for i in range(3):
+        u, v = ks.keypoints[i]
+        h, w = ks.images[i].shape[:2]
+        assert 0 <= u < w and 0 <= v < h
+        assert ks.region[i][int(v), int(u)], "the labelled pixel lies in the valid stabilizing region"
+        assert 0.0 < ks.region[i].mean() < 0.2, "the region is a small part of the image"
+        # Deproject the label with the stored depth and calibration: it is the stored world point.
+        z = ks.depth[i][int(v), int(u)]
+        x_cam = z * np.linalg.inv(ks.K[i]) @ np.array([u, v, 1.0])
+        x_world = ks.T_world_cam[i][:3, :3] @ x_cam + ks.T_world_cam[i][:3, 3]
+        assert np.linalg.norm(x_world - ks.point_world[i]) < 0.01
+
+
+def test_acting_and_bimanual_demos(tmp_path):
+    (ep,) = read_episodes(_collect(tmp_path, "acting", 1))
+    assert ep.actions.shape[1] == 3 and 20 <= len(ep) <= 250
+    assert set(ep.obs) == {"overhead_rgb", "wrist_rgb", "proprio", "ee_pose"}
+    assert np.abs(ep.actions).max() <= 0.05 + 1e-6
+    (bi,) = read_episodes(_collect(tmp_path, "bimanual", 1))
+    assert bi.actions.shape[1] == 14 and len(bi) > len(ep)
+
+
+def test_restab_rollout_is_labelled_0_then_1(tmp_path):
+    rs = read_restab_set(_collect(tmp_path, "restab", 1))
+    labels = rs.labels
+    assert labels.min() == 0 and labels.max() == 1
+    first = int(np.argmax(labels))
+    assert np.all(labels[:first] == 0) and np.all(labels[first:] == 1)
+    assert 30 <= len(labels) <= 100
+
+
+def test_bad_collection_config_is_refused(tmp_path):
+    with pytest.raises(UnknownNameError, match="valid collection kinds"):
+        CollectConfig(task=TASK, kind="teleop", out=tmp_path / "x.hdf5")
+    with pytest.raises(ConfigError, match="evaluation|training seeds"):
+        CollectConfig(task=TASK, kind="acting", out=tmp_path / "x.hdf5", seed=100_000)
