@@ -1,0 +1,125 @@
+"""Cut Vegetable: the stabilizer matters, cuts follow the blade, episodes are deterministic and well behaved."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from buds.sim.env import BudsEnv
+from buds.sim.scripted import run_scripted_episode
+from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
+
+MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps
+
+
+def _episode(condition: str, seed: int, variant: str = "train"):
+    env = BudsEnv("cut_vegetable", variant=variant, cameras=(), depth=False)
+    env.reset(seed=seed)
+    task: CutVegetable = env.task
+    trace = {"prev": env.data.xpos[task._body].copy(), "max_step": 0.0, "max_progress": 0.0}
+
+    def observe(obs, action, info):
+        cur = env.data.xpos[task._body]
+        trace["max_step"] = max(trace["max_step"], float(np.linalg.norm(cur - trace["prev"], axis=1).max()))
+        trace["prev"] = cur.copy()
+        trace["max_progress"] = max(trace["max_progress"], info["progress"])
+
+    expert = task.make_actor_expert(np.random.default_rng(seed + 7919))
+    result = run_scripted_episode(env, condition, expert, observers=[observe])
+    cuts = task.cuts
+    env.close()
+    return result, trace, cuts
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_oracle_makes_three_good_cuts_without_teleporting(seed):
+    result, trace, cuts = _episode("oracle", seed)
+    assert result.progress >= 0.95, (result, cuts)
+    assert result.restabilizations == 2
+    assert trace["max_progress"] <= 1.0
+    assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("condition", ["none", "poor"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_a_good_hold_the_cuts_fail(condition, seed):
+    result, trace, cuts = _episode(condition, seed)
+    assert result.progress <= 1 / 3 + 1e-9, (condition, result, cuts)
+    assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
+
+
+def test_cut_switches_off_the_flesh_only_where_the_blade_went_through():
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=3)
+    task: CutVegetable = env.task
+    run_scripted_episode(env, "oracle", task.make_actor_expert(np.random.default_rng(0)), max_steps=80)
+    active = env.data.eq_active[task._flesh].astype(bool)
+    cut_gaps = [gap for gap, *_ in task.cuts]
+    assert cut_gaps, "no cut in 80 steps"
+    assert not active[cut_gaps].any()
+    assert active[[g for g in range(len(active)) if g not in cut_gaps]].all()
+    # The piece cut off is 1–4 cm long.
+    assert 0.01 <= (cut_gaps[0] + 1) * 0.005 <= 0.04
+    env.close()
+
+
+def test_deterministic_for_a_seed():
+    runs = []
+    for _ in range(2):
+        env = BudsEnv("cut_vegetable", cameras=("wrist",), depth=False, width=32, height=24)
+        obs, _ = env.reset(seed=5)
+        expert = env.task.make_actor_expert(np.random.default_rng(1), noise=0.1)
+        trace = []
+        for _ in range(25):
+            a = np.zeros(14)
+            a[7:10] = expert.action(env)
+            obs, _, _, _, info = env.step(a)
+            trace.append((info["progress"], obs["wrist_rgb"].copy(), env.data.qpos.copy()))
+        runs.append(trace)
+        env.close()
+    for (p1, im1, q1), (p2, im2, q2) in zip(*runs):
+        assert p1 == p2
+        np.testing.assert_array_equal(im1, im2)
+        np.testing.assert_array_equal(q1, q2)
+
+
+def test_gymnasium_check_env_passes_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("buds:buds/CutVegetable-v0", width=32, height=24).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert not caught, [str(w.message) for w in caught]
+
+
+def test_variants_differ_in_dynamics_and_appearance():
+    specs = [VEGETABLES[v] for v in CutVegetable.variants]
+    for field in ("length_m", "mass_kg", "friction", "drag_ns_per_m", "skin_rgba"):
+        assert len({getattr(s, field) for s in specs}) == len(specs), field
+    masses = []
+    for v in CutVegetable.variants:
+        env = BudsEnv("cut_vegetable", variant=v, cameras=(), depth=False)
+        env.reset(seed=0)
+        masses.append(float(env.model.body_mass[env.task._body].sum()))
+        assert env.task.oracle(env)["stabilizer_in_region"] is False
+        env.close()
+    np.testing.assert_allclose(masses, [s.mass_kg for s in specs], rtol=1e-6)
+
+
+def test_oracle_points_and_region():
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=2)
+    task: CutVegetable = env.task
+    o = task.oracle(env)
+    inside = task.in_stabilize_region(env, np.stack([o["stabilize_point_world"], o["poor_point_world"]]))
+    assert inside.tolist() == [True, False]
+    assert o["restabilize_needed"] is False and o["actor_grasped"] is True and o["subtask"] == 0
+    u, v = o["stabilize_point_px"]
+    assert 0 <= u < env.width and 0 <= v < env.height
+    env.close()
