@@ -43,7 +43,8 @@ def test_sim_adapter_annotations_and_refusal_off_the_table():
     env.close()
 
 
-REAL_TASKS = [t for t in ("marker_cap", "pepper_grinder") if t in task_names()]
+# Jacket Zip (cloth) takes ~1 min an episode here: checked by hand (seed 0: 1.0 in 383 steps, 6 restabilizations, as scripted).
+REAL_TASKS = [t for t in ("marker_cap", "pepper_grinder", "cut_vegetable") if t in task_names()]
 
 
 @pytest.mark.slow

@@ -86,7 +86,11 @@ class SimRobot:
     # --- actor ----------------------------------------------------------------------------------------
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
         point = _clear_of_table(np.asarray(point_world, float), self.env.task.actor_grasp_rot())
-        return _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
+        result = _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
+        if result.success and not self.actor_grasped():
+            # The pads closed on something, but not on what the task needs (cloth instead of the slider).
+            result.success, result.reason = False, "grasped something other than the task's grasp target"
+        return result
 
     def clear_view(self, role: str) -> MotionResult:
         """Move an empty-handed arm back to its start pose, out of the overhead camera's view of the table (the
