@@ -385,6 +385,8 @@ class MarkerCap(Task):
 class MarkerCapExpert(ActorExpert):
     """Scripted actor: lift the grasped cap, line it up 3 cm off the marker's open end, push it on along the axis.
 
+    Noise is a fraction of the phase's speed (6 mm/step approaching, 1.2 mm/step pushing), not of the 5 cm action
+    limit: the fit tolerates 3 mm, so noise at the action limit's scale would make every demonstration fail.
     Closed loop on the marker's and cap's current poses; the push asks for at most 4 mm beyond where the cap is,
     so a blocked cap meets a bounded force (≈ 35 N) rather than a runaway target.
     """
@@ -416,7 +418,8 @@ class MarkerCapExpert(ActorExpert):
             goal = (self._start, pre + lift, pre)[self.phase]
             if np.linalg.norm(goal - mouth) >= 0.002:
                 err = goal - mouth
-                return self._noisy(err * min(1.0, self.APPROACH_SPEED_M / max(np.linalg.norm(err), 1e-12)), 0.05)
+                step = err * min(1.0, self.APPROACH_SPEED_M / max(np.linalg.norm(err), 1e-12))
+                return self._noisy(step, self.APPROACH_SPEED_M)
             self.phase += 1
         e = mouth - tip
         lateral = e - (e @ axis) * axis
@@ -433,4 +436,4 @@ class MarkerCapExpert(ActorExpert):
         n = np.linalg.norm(delta)
         if n > speed:
             delta = delta * (speed / n)
-        return self._noisy(delta, 0.05)
+        return self._noisy(delta, speed)
