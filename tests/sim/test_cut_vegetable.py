@@ -81,7 +81,7 @@ def test_deterministic_for_a_seed():
             trace.append((info["progress"], obs["wrist_rgb"].copy(), env.data.qpos.copy()))
         runs.append(trace)
         env.close()
-    for (p1, im1, q1), (p2, im2, q2) in zip(*runs):
+    for (p1, im1, q1), (p2, im2, q2) in zip(*runs, strict=True):
         assert p1 == p2
         np.testing.assert_array_equal(im1, im2)
         np.testing.assert_array_equal(q1, q2)

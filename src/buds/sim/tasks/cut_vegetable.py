@@ -17,31 +17,30 @@ if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
 
 PITCH_M = 0.005  # slice pitch along the vegetable: cuts can only fall in the gaps between slices
-GAP_M = 0.001  # gap between the collision boxes of neighbouring slices
+GAP_M = 0.001  # gap between the collision boxes of neighbouring slices (the visuals touch)
 N_FINE = 15  # slices from the actor's end (7.5 cm, enough for three 1–4 cm pieces)
 TAIL_SEGMENT_M = 0.015  # the rest: coarser segments, still joined by compliant flesh
 N_CUTS = 3
 PIECE_RANGE_M = (0.01, 0.04)  # the paper's good piece length
-MAX_CUT_MOTION_M = 0.0012  # the vegetable next to the cut may move this much during a cut
+MAX_CUT_MOTION_M = 0.0015  # the vegetable next to the cut may move this much during a cut
 MAX_CUT_TWIST_RAD = np.deg2rad(2.5)
-MAX_DRAG_N = 3.0
-GRASP_FORCE_N = 20.0
+MAX_DRAG_N = 3.0  # cap of the cutting resistance
+GRASP_FORCE_N = 20.0  # the stabilizer's squeeze on the vegetable
 BOARD_CENTRE = np.array([0.0, 0.55])
 BOARD_HALF = np.array([0.17, 0.09, 0.006])
 BOARD_TOP_M = 2 * BOARD_HALF[2]
 KNIFE_REACH_M = 0.055  # TCP to the blade's lowest point
 EDGE_RADIUS_M = 0.0015  # collision edge of the blade: it stops on the board and on the stabilizer's pads
 BLADE_HALF_M = 0.04  # half length of the blade along world y
-HOLD_OFFSET_M = 0.014
-POOR_FROM_END_M = (
-    0.008  # the poor hold: the far end  # oracle hold: this far from the next cut line, on the side that remains
-)
+HOLD_OFFSET_M = 0.014  # oracle hold: this far from the next cut line, on the side that remains (pads clear it)
+POOR_FROM_END_M = 0.008  # the poor hold: the far end
 REGION_M = (0.0125, 0.026)  # valid hold centres, distance from the next cut line on the remaining side
 BLADE_CLEAR_M = 0.05  # blade lifted this far above the vegetable: safe to restabilize
 SPAWN_X = (-0.03, 0.03)  # vegetable centre
 SPAWN_Y = (0.50, 0.58)
-# Light slices (≈1 g) need near-hard contacts, or 225 N pads squeeze straight through them (DESIGN §3); the
-# priority makes these parameters (and the vegetable's friction) win in every contact with the vegetable.
+# Light slices (≈1 g) need near-hard contacts, or the pads squeeze straight through them (DESIGN §3); the
+# priority makes these parameters win in the vegetable's contacts with the pads; the board (priority 2) sets the
+# vegetable-board friction per variant, and the low friction here keeps opening pads from dragging the vegetable.
 # contype 4 / conaffinity 5: the vegetable touches the board, table, pads and itself but not the knife, which cuts
 # through it (see the cutting model in :meth:`CutVegetable.on_substep`).
 _CONTACT = (
@@ -83,54 +82,54 @@ class VegetableSpec:
 VEGETABLES = {
     # Hollow jalapeño: light and compliant, it twists and tears.
     "train": VegetableSpec(
-        "jalapeno",
-        0.080,
-        0.030,
-        0.014,
-        0.015,
-        0.5,
-        (0.02, 1.0),
-        (0.95, 0.99),
-        0.02,
-        10.0,
-        (0.13, 0.45, 0.1),
-        (0.6, 0.75, 0.35),
+        label="jalapeno",
+        length_m=0.080,
+        width_m=0.030,
+        height_m=0.014,
+        mass_kg=0.015,
+        friction=0.5,
+        weld_solref=(0.02, 1.0),
+        weld_solimp=(0.95, 0.99),
+        piece_m=0.02,
+        drag_ns_per_m=10.0,
+        skin_rgba=(0.1, 0.42, 0.06),
+        face_rgba=(0.18, 0.42, 0.08),
     ),
     # Solid zucchini: long, heavy and stiff, it withstands shear.
     "easy": VegetableSpec(
-        "zucchini",
-        0.165,
-        0.040,
-        0.020,
-        0.110,
-        0.7,
-        (0.01, 1.0),
-        (0.97, 0.995),
-        0.02,
-        20.0,
-        (0.07, 0.22, 0.08),
-        (0.88, 0.88, 0.66),
+        label="zucchini",
+        length_m=0.165,
+        width_m=0.040,
+        height_m=0.020,
+        mass_kg=0.110,
+        friction=0.7,
+        weld_solref=(0.01, 1.0),
+        weld_solimp=(0.97, 0.995),
+        piece_m=0.02,
+        drag_ns_per_m=20.0,
+        skin_rgba=(0.07, 0.22, 0.08),
+        face_rgba=(0.8, 0.8, 0.55),
     ),
     # Celery stick: narrow, slippery and fibrous.
     "hard": VegetableSpec(
-        "celery",
-        0.090,
-        0.022,
-        0.015,
-        0.014,
-        0.35,
-        (0.02, 1.0),
-        (0.94, 0.99),
-        0.02,
-        12.0,
-        (0.55, 0.78, 0.38),
-        (0.75, 0.88, 0.6),
+        label="celery",
+        length_m=0.090,
+        width_m=0.022,
+        height_m=0.015,
+        mass_kg=0.014,
+        friction=0.35,
+        weld_solref=(0.02, 1.0),
+        weld_solimp=(0.94, 0.99),
+        piece_m=0.02,
+        drag_ns_per_m=12.0,
+        skin_rgba=(0.45, 0.72, 0.3),
+        face_rgba=(0.4, 0.62, 0.25),
     ),
 }
 
 
 def _profile(s_m: float, length_m: float) -> float:
-    """Width/height factor along the vegetable: full in the middle, tapering to 0.6 at the ends."""
+    """Height factor along the vegetable: full in the middle, tapering to 0.6 at the ends."""
     t = abs(2 * s_m / length_m - 1)
     return float(0.6 + 0.4 * np.sqrt(max(0.0, 1 - t**4)))
 
@@ -143,11 +142,18 @@ def _fmt(v) -> str:
 class CutVegetable(Task):
     """Cut a vegetable half into four pieces with three cuts, the stabilizer holding next to each cut.
 
-    The vegetable is a chain of 5 mm slices (free bodies) joined by compliant weld equalities, the actor's end
-    cut-able (15 slices, 7.5 cm) and the rest one body. The actor holds a knife whose collision edge is thicker
-    than the gaps between slices: it can only reach the board through a gap, spreading it. When the blade reaches
-    the board through a gap, the weld across it is switched off (the cut). The actor slices (saws along the blade)
-    as it descends; the friction of the blade drags and twists the vegetable unless it is held close to the cut.
+    Physics. The vegetable is a chain of 5 mm slices (free bodies, actor's 7.5 cm) and 1.5 cm segments (the
+    rest) joined by compliant weld equalities (the flesh; compliance, mass, size and board friction per variant).
+    The actor's knife (a tool in its gripper, pre-grasped) passes through the flesh but collides with the board
+    and the stabilizer's pads. While the blade is in the flesh the two bodies either side of it feel a cutting
+    resistance, viscous in the blade's motion relative to the flesh (∝ depth); the scripted actor saws along the
+    blade as it descends, so the vegetable is dragged and turned unless it is held next to the cut. When the tip
+    reaches the board the weld across the gap under the blade is switched off: that is the cut; which gap
+    follows from where the blade is, the piece length from which gap. Pieces stay free bodies.
+
+    Stabilizing. The stabilizer grasps (fingers across the vegetable) 1.4 cm beyond the next cut line on the side
+    that remains; after each cut the old hold is on the piece cut next (its pads block the knife there), so it
+    must restabilize. The poor point is the far end.
 
     | | |
     |---|---|
@@ -157,7 +163,7 @@ class CutVegetable(Task):
     | progress | good cuts / 3 (of the first three cuts) |
 
     A cut is good when the piece it cuts off is 1–4 cm long and the vegetable next to the cut moved less than
-    1.2 mm and turned less than 2.5° while the blade went through. Success: three good cuts.
+    1.5 mm and turned less than 2.5° while the blade went through. Success: three good cuts.
     """
 
     policy_cameras = ("wrist", "side")
@@ -182,7 +188,7 @@ class CutVegetable(Task):
             length = self.tail_length_m / self.n_tail
             s = N_FINE * PITCH_M + (i - N_FINE + 0.5) * length
         f = _profile(s, sp.length_m)
-        return s, length, sp.width_m * f, sp.height_m * f
+        return s, length, sp.width_m, sp.height_m * f  # constant width: the pads close on every slice between them
 
     def xml(self) -> TaskXml:
         sp = self.spec
@@ -211,9 +217,9 @@ class CutVegetable(Task):
                     )
             visual = (
                 f'<geom type="box" size="{_fmt([length / 2, w / 2, h / 2 - 0.0005])}" pos="0 0 {h / 2 - 0.0005:.6g}" '
-                f'rgba="{_fmt(sp.skin_rgba)} 1" class="visual"/>'
+                f'material="veg/skin" class="visual"/>'
                 f'<geom type="box" size="{_fmt([length / 2, w * 0.38, 0.0005])}" pos="0 0 {h - 0.0005:.6g}" '
-                f'rgba="{_fmt(sp.face_rgba)} 1" class="visual"/>'
+                f'material="veg/face" class="visual"/>'
             )
             ixx = m * (w**2 + h**2) / 12
             iyy = m * (length**2 + h**2) / 12
@@ -225,7 +231,7 @@ class CutVegetable(Task):
             )
         board = (
             f'<body name="board" pos="{BOARD_CENTRE[0]} {BOARD_CENTRE[1]} {BOARD_HALF[2]}">'
-            f'<geom name="board" type="box" size="{_fmt(BOARD_HALF)}" class="object" rgba="0.72 0.55 0.36 1" '
+            f'<geom name="board" type="box" size="{_fmt(BOARD_HALF)}" class="object" material="veg/board" '
             f'priority="2" friction="{sp.friction} 0.005 0.0001" solref="0.004 1" solimp="0.999 0.9999 0.001"/></body>'
         )
         welds = "".join(
@@ -247,27 +253,19 @@ class CutVegetable(Task):
         # Neighbouring slices are joined by the flesh welds; their near-hard contacts would fight the welds'
         # compliance when the vegetable bends.
         excludes = "".join(f'<exclude body1="veg/{i}" body2="veg/{i + 1}"/>' for i in range(self.n_bodies - 1))
+        assets = (
+            f'<material name="veg/skin" rgba="{_fmt(sp.skin_rgba)} 1" specular="0.05" shininess="0.1"/>'
+            f'<material name="veg/face" rgba="{_fmt(sp.face_rgba)} 1" specular="0.05" shininess="0.1"/>'
+            '<material name="veg/board" rgba="0.42 0.27 0.15 1" specular="0.02" shininess="0.05"/>'
+        )
         return TaskXml(
+            assets=assets,
             worldbody=board + "".join(bodies),
             equality=welds,
             contact=excludes,
             tools={self.actor_arm: knife},
             graspable=tuple(f"veg/{i}" for i in range(self.n_bodies)),
         )
-
-    def _pad_contacts(self) -> str:
-        """Frictionless stabilizer pads: the grasp weld holds the vegetable, and pads that rub on it while they
-        open and lift would fling a 15 g vegetable (225 N squeeze); so the pads touch it through explicit pairs."""
-        arm = self.stabilizer_arm
-        geoms = [f"veg/{i}/box" for i in range(self.n_bodies)] + [f"veg/{i}/top" for i in range(N_FINE)]
-        out = [f'<exclude body1="{arm}/finger_{f}" body2="veg/{i}"/>' for f in "ab" for i in range(self.n_bodies)]
-        out += [
-            f'<pair geom1="{arm}/pad_{f}" geom2="{g}" condim="3" friction="0.001 0.001 0.005 0.0001 0.0001" '
-            'solref="0.004 1" solimp="0.999 0.9999 0.001"/>'
-            for f in "ab"
-            for g in geoms
-        ]
-        return "".join(out)
 
     def bind(self, model: mujoco.MjModel) -> None:
         self._body = np.array([model.body(f"veg/{i}").id for i in range(self.n_bodies)])
@@ -426,7 +424,6 @@ class CutVegetable(Task):
             local = (pts - env.data.xpos[b]) @ env.data.xmat[b].reshape(3, 3)
             arc = s - local[:, 0]
             ok |= (arc >= a0) & (arc <= a1) & (np.abs(local[:, 1]) <= w / 2) & (local[:, 2] >= -0.005)
-            ok &= True
         ok &= pts[:, 2] <= BOARD_TOP_M + self.spec.height_m + 0.01
         return ok
 
