@@ -1,12 +1,14 @@
-"""Seed ranges: every training seed (collection, annotation, demos) lies below :data:`TRAIN_SEED_LIMIT`;
-evaluation trial ``i`` uses seed ``EVAL_SEED_BASE + offset + i``, so evaluation never sees a training scene."""
+"""Evaluation seeds: every training seed (collection, annotation, demos) lies below :data:`TRAIN_SEED_LIMIT`;
+evaluation trial ``i`` uses seed ``EVAL_SEED_BASE + offset + i``, so evaluation never sees a training scene.
+The constants live in :mod:`buds.seeds` (with the collection's seed blocks); this module adds checks.
+"""
 
 from __future__ import annotations
 
 from buds.errors import ConfigError
+from buds.seeds import EVAL_SEED_BASE
 
-TRAIN_SEED_LIMIT = 100_000
-EVAL_SEED_BASE = 100_000
+TRAIN_SEED_LIMIT = EVAL_SEED_BASE
 
 
 def eval_seed(trial: int, offset: int = 0) -> int:

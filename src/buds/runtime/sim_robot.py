@@ -93,11 +93,13 @@ class SimRobot:
         return result
 
     def clear_view(self, role: str) -> MotionResult:
-        """Move an empty-handed arm back to its start pose, out of the overhead camera's view of the table (the
-        task's parking pose is not always reachable back from)."""
+        """Move the empty-handed actor back to its start pose, out of the overhead camera's view of the table (the
+        task's parking pose is not always reachable back from); the stabilizer is parked by ``release`` already."""
         arm = {"actor": self.roles.actor, "stabilizer": self.roles.stabilizer}[role]
         if self.env.grasp.held[arm]:
             return MotionResult(True, 0, f"{role} holds something; not moved")
+        if role == "stabilizer":
+            return MotionResult(True, 0, "Roles.release already parks the stabilizer out of view")
         pos, rot = self._start_pose[arm]
         return _result(self.roles.move(arm, pos, rot, max_steps=40, tol_m=0.01))
 
