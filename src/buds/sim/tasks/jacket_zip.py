@@ -19,10 +19,16 @@ The jacket's total friction on the table (≈ 1–1.5 N) is below the zipper's r
 slides along with the slider and nothing zips; with the hold just below the slider it zips; with a hold far
 behind it the tape stretches and jams, so the hold must be moved up as the slider rises (restabilizing).
 
+The stabilizer pins by pressing: when its gripper has closed with the pads within a few mm above the cloth, the
+cloth vertices within 2.5 cm of its TCP are welded to the gripper (the pads' closing sweep is kept off the
+cloth, which a coarse grid would buckle under). Oracles: the point to pin is 3.5 cm below the slider along the
+tape and 1.2 cm inside the cloth; restabilizing is needed once the pin lies more than ``restab_m`` behind the
+slider along the tape; the poor point is the far edge of the jacket at the same height.
+
 ======================  =====================================================================================
 observation             overhead + side RGB(-D) (policy cameras), ``proprio`` (14,), ``ee_pose`` (14,)
 actor action            Δ(x, y, z) of the right arm's TCP, m, |·| ≤ 0.05 per 10 Hz step
-stabilizer              left arm: pins the cloth (welds the cloth vertices within 2 cm of its closed gripper)
+stabilizer              left arm: pins the cloth (welds the cloth vertices near its closed gripper)
 progress                zipped length / zipper length: (s − s₀) / (s_end − s₀), clipped to [0, 1]
 success                 progress = 1 (slider at the collar)
 ======================  =====================================================================================
@@ -93,7 +99,12 @@ JACKETS = {
     "train_dark_grey": JacketSpec(rgba=(0.28, 0.28, 0.3), slider_rgba=(0.85, 0.85, 0.88), mass_kg=0.27),
     "train_blue": JacketSpec(rgba=(0.1, 0.25, 0.7), slider_rgba=(0.85, 0.85, 0.88), mass_kg=0.23, friction=0.55),
     "easy": JacketSpec(
-        rgba=(0.72, 0.72, 0.74), slider_rgba=(0.2, 0.2, 0.22), edge_solref=0.011, friction=0.55, mass_kg=0.24
+        rgba=(0.72, 0.72, 0.74),
+        slider_rgba=(0.2, 0.2, 0.22),
+        edge_solref=0.0105,
+        friction=0.55,
+        mass_kg=0.24,
+        jam_stretch_m=0.007,
     ),
     "hard": JacketSpec(
         rgba=(0.06, 0.06, 0.07),
@@ -101,10 +112,10 @@ JACKETS = {
         spacing_m=(0.038, 0.042),
         mass_kg=0.3,
         friction=0.35,
-        edge_solref=0.012,
-        zip_force_n=3.6,
+        edge_solref=0.011,
+        zip_force_n=3.4,
         jam_stretch_m=0.009,
-        restab_m=0.08,
+        restab_m=0.085,
     ),
 }
 
