@@ -15,7 +15,7 @@ from buds.runtime.interface import MotionResult
 from buds.sim.camera import CameraInfo
 from buds.sim.controller import MAX_DPOS_M
 from buds.sim.env import BudsEnv
-from buds.sim.roles import APPROACH_HEIGHT_M, MoveResult, Observer, Roles
+from buds.sim.roles import MoveResult, Observer, Roles
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
@@ -23,6 +23,7 @@ ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_gra
 # drives them into the table. Deprojected keypoints lie on the visible surface, which for thin objects (a 3 cm
 # marker on its side) is below that height, so top-down grasp points are raised to it.
 MIN_TOPDOWN_GRASP_Z_M = 0.014
+CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
 
 
 def _result(r: MoveResult, **info: Any) -> MotionResult:
@@ -93,15 +94,16 @@ class SimRobot:
         return result
 
     def clear_view(self, role: str) -> MotionResult:
-        """Move the empty-handed actor back to its start pose, out of the overhead camera's view of the table (the
-        task's parking pose is not always reachable back from); the stabilizer is parked by ``release`` already."""
+        """Park an empty-handed actor out of the overhead camera's view unless it is parked or at its start pose
+        already (``release`` parks the stabilizer, ``release_actor`` the actor)."""
         arm = {"actor": self.roles.actor, "stabilizer": self.roles.stabilizer}[role]
         if self.env.grasp.held[arm]:
             return MotionResult(True, 0, f"{role} holds something; not moved")
-        if role == "stabilizer":
-            return MotionResult(True, 0, "Roles.release already parks the stabilizer out of view")
-        pos, rot = self._start_pose[arm]
-        return _result(self.roles.move(arm, pos, rot, max_steps=40, tol_m=0.01))
+        tcp, _ = self.env.tcp_pose(arm)
+        clear = (self.env.task.park_position(arm), self._start_pose[arm][0])
+        if min(np.linalg.norm(tcp - p) for p in clear) < CLEAR_TOL_M:
+            return MotionResult(True, 0, "already out of view")
+        return _result(self.roles.park(arm))
 
     def act(self, action3: np.ndarray) -> None:
         self.roles.act(np.asarray(action3, float))
@@ -120,11 +122,11 @@ class SimRobot:
         return bool(self.env.task.oracle(self.env).get("actor_release", False))
 
     def release_actor(self) -> MotionResult:
-        """Open and lift 8 cm, as :func:`~buds.sim.scripted.run_scripted_episode` does."""
+        """Open, lift and park, as :func:`~buds.sim.scripted.run_scripted_episode` does (a clear view next)."""
         roles = self.roles
         roles.set_gripper(roles.actor, False)
-        tcp, _ = self.env.tcp_pose(roles.actor)
-        return _result(roles.move(roles.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02))
+        roles.lift(roles.actor)
+        return _result(roles.park(roles.actor))
 
     # --- episode --------------------------------------------------------------------------------------
     def is_done(self) -> bool:
