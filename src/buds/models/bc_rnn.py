@@ -37,6 +37,7 @@ class BCRNNConfig:
     image_size: tuple[int, int] = (128, 96)
     feature_dim: int = 64
     num_kp: int = 32
+    encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (1 = torchvision's layout)
     rnn_hidden: int = 1000
     rnn_layers: int = 2
     seq_len: int = 20
@@ -67,12 +68,12 @@ class BCRNNConfig:
 class VisualCore(nn.Module):
     """(B, 3, H, W) float in [0, 255] -> (B, feature_dim): ResNet-18 trunk, spatial softmax, linear."""
 
-    def __init__(self, feature_dim: int = 64, num_kp: int = 32):
+    def __init__(self, feature_dim: int = 64, num_kp: int = 32, width: float = 1.0):
         super().__init__()
         self.normalize = ImageNormalize()
-        self.backbone = ResNet(18)
+        self.backbone = ResNet(18, width=width)
         del self.backbone.fc
-        self.pool = SpatialSoftmax(512, num_kp)
+        self.pool = SpatialSoftmax(self.backbone.out_channels, num_kp)
         self.fc = nn.Linear(2 * num_kp, feature_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -86,7 +87,7 @@ class BCRNN(nn.Module):
         super().__init__()
         self.config = config
         c = config
-        self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp) for cam in c.cameras})
+        self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width) for cam in c.cameras})
         self.rnn = nn.LSTM(c.feature_dim * len(c.cameras) + c.proprio_dim, c.rnn_hidden, c.rnn_layers, batch_first=True)
         out = c.action_dim if c.head == "deterministic" else c.num_modes * (2 * c.action_dim + 1)
         self.decoder = nn.Linear(c.rnn_hidden, out)

@@ -20,10 +20,13 @@ class ClassifierConfig:
     depth: int = 34
     cameras: tuple[str, ...] = ("overhead", "side")
     image_size: tuple[int, int] = (640, 480)
+    width: float = 1.0  # ResNet width multiplier (1 = torchvision's layout)
 
     def __post_init__(self):
         if self.depth not in (18, 34):
             raise ConfigError(f"ClassifierConfig.depth={self.depth}; allowed: 18 or 34")
+        if not 0.0 < self.width <= 1.0:
+            raise ConfigError(f"ClassifierConfig.width={self.width}; allowed: (0, 1]")
         if not self.cameras:
             raise ConfigError("ClassifierConfig.cameras is empty; name at least one camera")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
@@ -38,9 +41,9 @@ class RestabClassifier(nn.Module):
         super().__init__()
         self.config = config
         self.normalize = ImageNormalize()
-        self.backbone = ResNet(config.depth)
+        self.backbone = ResNet(config.depth, width=config.width)
         del self.backbone.fc
-        self.fc = nn.Linear(512 * len(config.cameras), 1)
+        self.fc = nn.Linear(self.backbone.out_channels * len(config.cameras), 1)
 
     def output_shape(self, input_shape: tuple[int, ...] | None = None) -> tuple[()]:
         """One logit per sample: ``forward`` returns (B,)."""
@@ -49,7 +52,7 @@ class RestabClassifier(nn.Module):
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         b, n = images.shape[:2]
         feats = self.backbone.trunk(self.normalize(images.flatten(0, 1)))
-        feats = feats.mean(dim=(2, 3)).reshape(b, n * 512)
+        feats = feats.mean(dim=(2, 3)).reshape(b, n * self.backbone.out_channels)
         return self.fc(feats)[:, 0]
 
     def loss(self, images: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:

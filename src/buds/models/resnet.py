@@ -44,30 +44,34 @@ class ResNet(nn.Module):
     layer3 (/16), layer4 (B,512,H/32,W/32)]``.
     """
 
-    def __init__(self, depth: int = 18, num_classes: int = 1000):
+    def __init__(self, depth: int = 18, num_classes: int = 1000, width: float = 1.0):
         super().__init__()
         if depth not in BLOCKS:
             raise ValueError(f"ResNet depth must be one of {sorted(BLOCKS)}, got {depth}")
-        self.depth = depth
-        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
-        self.bn1 = nn.BatchNorm2d(64)
+        if not 0.0 < width <= 1.0:
+            raise ValueError(f"ResNet width multiplier must be in (0, 1], got {width}")
+        self.depth, self.width = depth, width
+        # width < 1 thins every stage (a CPU preset); width 1 is torchvision's layout, ImageNet weights load.
+        self.widths = tuple(max(8, int(round(w * width))) for w in WIDTHS)
+        self.conv1 = nn.Conv2d(3, self.widths[0], 7, 2, 3, bias=False)
+        self.bn1 = nn.BatchNorm2d(self.widths[0])
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(3, 2, 1)
-        in_ch = 64
-        for i, (n_blocks, width) in enumerate(zip(BLOCKS[depth], WIDTHS, strict=True)):
+        in_ch = self.widths[0]
+        for i, (n_blocks, width) in enumerate(zip(BLOCKS[depth], self.widths, strict=True)):
             stride = 1 if i == 0 else 2
             blocks = [BasicBlock(in_ch, width, stride)] + [BasicBlock(width, width) for _ in range(n_blocks - 1)]
             setattr(self, f"layer{i + 1}", nn.Sequential(*blocks))
             in_ch = width
         self.avgpool = nn.AdaptiveAvgPool2d(1)
-        self.fc = nn.Linear(512, num_classes)
+        self.fc = nn.Linear(self.widths[-1], num_classes)
         for m in self.modules():  # torchvision's initialisation
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
     @property
     def out_channels(self) -> int:
-        return 512
+        return self.widths[-1]
 
     def features(self, x: torch.Tensor) -> list[torch.Tensor]:
         stem = self.relu(self.bn1(self.conv1(x)))

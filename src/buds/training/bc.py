@@ -52,6 +52,7 @@ def run(config: BCTrainConfig) -> TrainResult:
         seq_len=config.seq_len,
         head=config.head,
         num_modes=config.num_modes,
+        encoder_width=config.encoder_width,
     )
     model = seeded_init(config.seed, lambda: BCRNN(arch))
     if config.pretrained:

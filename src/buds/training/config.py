@@ -99,6 +99,11 @@ class RestabTrainConfig(ImageTrainConfig):
     kind: str = "restab"
     augment_factor: int = 2
     cameras: tuple[str, ...] = ()
+    width: float = 1.0  # ResNet width multiplier (quick preset: a thinner ResNet-18)
+
+    def __post_init__(self):
+        super().__post_init__()
+        _check_range(type(self).__name__, "width", self.width, 0.05, 1.0)
 
 
 @dataclass(frozen=True)
@@ -120,6 +125,7 @@ class BCTrainConfig(TrainConfig):
     head: str = "gmm"
     num_modes: int = 5
     steps_per_epoch: int = 100
+    encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (quick: thinner)
 
     def __post_init__(self):
         super().__post_init__()
@@ -131,6 +137,7 @@ class BCTrainConfig(TrainConfig):
         for f in ("seq_len", "rnn_hidden", "rnn_layers", "num_modes"):
             _check_range(name, f, getattr(self, f), 1)
         _check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
+        _check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
 
 
 CONFIG_CLASSES = {
@@ -163,9 +170,10 @@ _BC_QUICK = dict(
     rnn_layers=2,
     lr=1e-3,
     weight_decay=0.0,
-    epochs=10,
+    epochs=15,
     steps_per_epoch=20,
     grad_clip=1.0,
+    encoder_width=0.25,
 )
 
 PRESET_VALUES: dict[tuple[str, str], dict] = {
@@ -174,7 +182,14 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10},
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
-    ("restab", "quick"): {**_IMAGE_QUICK, "epochs": 4, "batch_size": 32, "augment_factor": 2},
+    ("restab", "quick"): {
+        **_IMAGE_QUICK,
+        "image_size": (64, 48),
+        "width": 0.5,
+        "epochs": 3,
+        "batch_size": 32,
+        "augment_factor": 2,
+    },
     ("acting", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},
     ("acting", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 5},
     ("bc-stabilizer", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 2},

@@ -38,7 +38,9 @@ def run(config: RestabTrainConfig) -> TrainResult:
         raise DatasetError(f"{config.data}: no cameras recorded; pass cameras explicitly")
     valid = valid_episodes(rs.episodes.tolist(), config.valid_fraction)
     is_valid = np.isin(rs.episodes, list(valid))
-    arch = ClassifierConfig(depth=config.depth, cameras=cameras, image_size=tuple(config.image_size))
+    arch = ClassifierConfig(
+        depth=config.depth, cameras=cameras, image_size=tuple(config.image_size), width=config.width
+    )
     model = seeded_init(config.seed, lambda: RestabClassifier(arch))
     if config.pretrained:
         model.backbone.load_pretrained(config.pretrained)
