@@ -78,10 +78,11 @@ def test_deprojected_oracle_pixels_hold_the_box():
 
 
 def test_top_down_grasp_points_are_raised_clear_of_the_table():
-    from buds.runtime.sim_robot import MIN_TOPDOWN_GRASP_Z_M, _clear_of_table
-    from buds.sim.workcell import R_DOWN
+    from buds.sim.task import MIN_TOPDOWN_GRASP_Z_M, make_task
 
+    task = make_task("workcell")
     low = np.array([0.0, 0.5, 0.004])
-    assert _clear_of_table(low, R_DOWN)[2] == MIN_TOPDOWN_GRASP_Z_M
-    assert _clear_of_table(low, np.eye(3))[2] == 0.004  # a side grasp is left alone
-    assert _clear_of_table(np.array([0.0, 0.5, 0.05]), R_DOWN)[2] == 0.05
+    assert task.grasp_point_from_surface(low, "stabilizer")[2] == MIN_TOPDOWN_GRASP_Z_M
+    assert task.grasp_point_from_surface(np.array([0.0, 0.5, 0.05]), "actor")[2] == 0.05
+    task.stabilizer_grasp_rot = lambda: np.eye(3)  # a side grasp is left alone
+    assert task.grasp_point_from_surface(low, "stabilizer")[2] == 0.004

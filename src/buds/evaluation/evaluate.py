@@ -208,11 +208,18 @@ def run(config: EvalConfig) -> dict[str, Any]:
     seeds = eval_seeds(config.trials, config.seed_offset)
     jobs = [(s, config.video if i == 0 else "") for i, s in enumerate(seeds)]
     if config.workers == 1:
+        import torch
+
+        # One thread, as in the worker processes: small per-step models run no faster on more, and OpenMP's
+        # spinning threads slow to a crawl when anything else shares the cores.
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
         worker = _Worker(config)
         try:
             results = [worker.trial(*job) for job in jobs]
         finally:
             worker.close()
+            torch.set_num_threads(threads)
     else:
         config.make_task()  # fail fast on a bad task / variant before starting processes
         load_method(config.method, config.models, config.make_task())

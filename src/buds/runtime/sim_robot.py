@@ -19,10 +19,6 @@ from buds.sim.roles import MoveResult, Observer, Roles
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
-# The pads reach 12 mm below the TCP along the approach axis: a top-down grasp lower than this (plus 2 mm)
-# drives them into the table. Deprojected keypoints lie on the visible surface, which for thin objects (a 3 cm
-# marker on its side) is below that height, so top-down grasp points are raised to it.
-MIN_TOPDOWN_GRASP_Z_M = 0.014
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
 
 
@@ -69,7 +65,7 @@ class SimRobot:
         point = np.asarray(point_world, float)
         in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
         if not self.env.task.stabilizer_carries:
-            point = _clear_of_table(point, self.env.task.stabilizer_grasp_rot())
+            point = self.env.task.grasp_point_from_surface(point, "stabilizer")
         return _result(self.roles.hold(point), point_in_region=in_region, hold_point=point.tolist())
 
     def release(self) -> MotionResult:
@@ -86,7 +82,7 @@ class SimRobot:
 
     # --- actor ----------------------------------------------------------------------------------------
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
-        point = _clear_of_table(np.asarray(point_world, float), self.env.task.actor_grasp_rot())
+        point = self.env.task.grasp_point_from_surface(np.asarray(point_world, float), "actor")
         result = _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
         if result.success and not self.actor_grasped():
             # The pads closed on something, but not on what the task needs (cloth instead of the slider).
@@ -140,14 +136,6 @@ class SimRobot:
         out: dict[str, Any] = {k: _plain(o[k]) for k in ANNOTATION_KEYS if k in o}
         out["progress"] = self.progress()
         return out
-
-
-def _clear_of_table(point: np.ndarray, grasp_rot: np.ndarray) -> np.ndarray:
-    """``point`` raised to :data:`MIN_TOPDOWN_GRASP_Z_M` when the grasp approaches from above (else unchanged)."""
-    if grasp_rot[2, 2] < -0.9 and point[2] < MIN_TOPDOWN_GRASP_Z_M:
-        point = point.copy()
-        point[2] = MIN_TOPDOWN_GRASP_Z_M
-    return point
 
 
 def _plain(v: Any) -> Any:

@@ -21,6 +21,8 @@ if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
 
 _REGISTRY: dict[str, type[Task]] = {}
+# The pads reach 12 mm below the TCP: a top-down grasp lower than this would press them into the table.
+MIN_TOPDOWN_GRASP_Z_M = 0.014
 
 
 def register_task(name: str) -> Callable[[type[Task]], type[Task]]:
@@ -144,6 +146,19 @@ class Task(abc.ABC):
     def actor_grasp_rot(self) -> np.ndarray:
         """The actor's fixed grasp orientation; default: straight down."""
         return R_DOWN.copy()
+
+    def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
+        """The TCP point of a grasp at a surface point seen by a depth camera (``role``: stabilizer / actor).
+
+        A keypoint deprojects onto the object's visible surface; the fixed-orientation grasp closes its pads
+        around the object below it. Default: a top-down grasp is raised so the pads (reaching 12 mm below the
+        TCP) stay clear of the table. Tasks override it with their grasp height (e.g. a cloth pin).
+        """
+        point = np.asarray(point_world, dtype=float).copy()
+        rot = self.stabilizer_grasp_rot() if role == "stabilizer" else self.actor_grasp_rot()
+        if rot[2, 2] < -0.9:
+            point[2] = max(point[2], MIN_TOPDOWN_GRASP_Z_M)
+        return point
 
     def park_position(self, arm: str) -> np.ndarray:
         """Where an arm waits when it has no role to play (the ``none`` stabilizer condition)."""

@@ -1,0 +1,34 @@
+"""The whole pipeline, tiny: collect a few demonstrations, train a few steps, evaluate two trials, report."""
+
+import json
+
+import pytest
+
+from buds.pipeline.reproduce import ReproduceConfig, run
+
+pytestmark = pytest.mark.slow
+
+
+def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
+    out = tmp_path / "rep"
+    config = ReproduceConfig(tasks=("marker_cap",), preset="tiny", out=out, workers=1, videos=True,
+                             only_methods=("oracle", "buds", "monolithic"), progress=False)
+    results = run(config)
+    rows = {(r["method"], r["variant"]): r for r in results["rows"]}
+    assert set(rows) == {("oracle", "train"), ("buds", "train"), ("monolithic", "train")}
+    for r in rows.values():
+        assert len(r["trials"]) == 2 and 0.0 <= r["mean"] <= 1.0
+        assert set(r["failures"]) >= {"stabilize_point", "restabilize", "grasp", "acting"}
+    assert rows[("oracle", "train")]["mean"] > 0.6  # the oracle upper bound works through the runtime
+    for part in ("keypoint", "grasp", "restab", "acting", "acting_40", "bc_stabilizer", "monolithic"):
+        assert (out / "models" / "marker_cap" / part / "model.safetensors").exists(), part
+    report = (out / "report.md").read_text()
+    assert "Table 1" in report and "Marker Cap" in report and "90.1" in report  # the paper's figure beside ours
+    assert (out / "success.png").stat().st_size > 1000
+    assert json.loads((out / "results.json").read_text())["preset"] == "tiny"
+    assert (out / "videos" / "marker_cap__buds.mp4").stat().st_size > 1000
+    # A rerun reuses every finished stage: nothing is collected, trained or evaluated again.
+    stamp = (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime
+    again = run(config)
+    assert again["wall_s"] < 30
+    assert (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime == stamp
