@@ -116,7 +116,7 @@ VEGETABLES = {
         length_m=0.090,
         width_m=0.022,
         height_m=0.015,
-        mass_kg=0.014,
+        mass_kg=0.022,
         friction=0.35,
         weld_solref=(0.02, 1.0),
         weld_solimp=(0.94, 0.99),
@@ -276,6 +276,8 @@ class CutVegetable(Task):
         self._rest_x = np.array([self.spec.length_m / 2 - self._slice_dims(i)[0] for i in range(self.n_bodies)])
         self._dims = np.array([self._slice_dims(i) for i in range(self.n_bodies)])  # (n, 4)
         self._mass = model.body_mass[self._body].copy()
+        self._top_z = BOARD_TOP_M + self.spec.height_m + 0.001
+        self._dragging = False
         # A gentle grasp for soft food: the stabilizer squeezes with 20 N (a Robotiq 2F-85's lowest force), not
         # 225 N; a 225 N squeeze on 1 g slices makes the contacts ill-conditioned (the grasp weld holds anyway).
         for f in "ab":
@@ -297,6 +299,7 @@ class CutVegetable(Task):
         self._ref: np.ndarray | None = None  # body positions when the blade entered the flesh
         self._worst = (0.0, 0.0)  # largest motion (m) and twist (rad) of the vegetable during this cut
         self._prev_tip = env.data.site_xpos[self._tip].copy()
+        self._dragging = False
 
     needs_substep = True
 
@@ -312,7 +315,13 @@ class CutVegetable(Task):
         v_tip = (tip - self._prev_tip) / env.model.opt.timestep
         self._prev_tip[:] = tip
         xf = d.xfrc_applied
+        if tip[2] > self._top_z:  # the blade is above the vegetable: nothing to do (most substeps)
+            if self._dragging:
+                xf[self._body] = 0.0
+                self._dragging = False
+            return
         xf[self._body] = 0.0
+        self._dragging = True
         hit = self._blade_in_flesh(d, tip)
         if hit is None:
             return
