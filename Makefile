@@ -16,7 +16,7 @@ $(BIN)/buds: pyproject.toml
 install: $(BIN)/buds
 
 demo: install
-	$(BIN)/buds render --task workcell --out runs/render/workcell
+	$(BIN)/buds reproduce --task marker_cap --preset quick --out runs/reproduce
 
 test: install
 	$(BIN)/pytest -q
