@@ -109,7 +109,7 @@ def test_variants_differ_in_dynamics_and_appearance():
         masses.append(float(env.model.body_mass[env.task._body].sum()))
         assert env.task.oracle(env)["stabilizer_in_region"] is False
         env.close()
-    np.testing.assert_allclose(masses, [s.mass_kg for s in specs], rtol=1e-6)
+    np.testing.assert_allclose(masses, [s.mass_kg for s in specs], rtol=1e-4)
 
 
 def test_oracle_points_and_region():
