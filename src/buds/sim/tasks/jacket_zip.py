@@ -47,7 +47,6 @@ import mujoco
 import numpy as np
 
 from buds.errors import UnknownNameError
-from buds.sim.camera import CameraInfo
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
 from buds.sim.workcell import TaskXml
@@ -211,8 +210,6 @@ class JacketZip(Task):
         self._ref = model.body_pos[self._vert_body].copy()  # reference positions (qpos = 0)
         grid_ref = self._ref.reshape(NX, NY, 3)
         assert grid_ref[0, 1, 1] > grid_ref[0, 0, 1] and grid_ref[1, 0, 0] > grid_ref[0, 0, 0], "grid order"
-        self._overhead_cam = model.camera("overhead").id
-        self._overhead_fovy = float(model.cam_fovy[self._overhead_cam])
         # Bodies a pin may take: the jacket's vertices and, in the occluded start, the fold's.
         self._pin_names = [f"jacket_{i}" for i in range(NX * NY)]
         self._pin_body = list(self._vert_body)
@@ -220,7 +217,6 @@ class JacketZip(Task):
             self._pin_names += [f"jzflap_{i}" for i in range(9)]
             self._pin_body += list(self._flap_body)
         self._pin_body = np.array(self._pin_body)
-        self._cam_info: CameraInfo | None = None
 
     # --- episode -----------------------------------------------------------------------------------------
     def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
@@ -254,7 +250,6 @@ class JacketZip(Task):
             env.data.qpos[self._flap_qadr[:, 2]] = 0.0
         self._jammed = False
         self._last_k = 0
-        self._cam_info = None
 
     def _track_point_ref(self, xy: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
         track = xy.reshape(NX, NY, 2)[NX - 1]
@@ -352,15 +347,15 @@ class JacketZip(Task):
         near = np.flatnonzero((dist < GRASP_RADIUS_M) & (pad_bottom - (verts[:, 2] + CLOTH_RADIUS_M) < PRESS_GAP_M))
         return [self._pin_names[i] for i in near]
 
-    # --- oracles -----------------------------------------------------------------------------------------
-    def _overhead(self, env: BudsEnv) -> CameraInfo:
-        if self._cam_info is None:
-            cid = self._overhead_cam
-            self._cam_info = CameraInfo.from_mujoco(
-                "overhead", self._overhead_fovy, env.data.cam_xpos[cid], env.data.cam_xmat[cid], env.width, env.height
-            )
-        return self._cam_info
+    def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
+        """A pin presses the cloth: the stabilizer's TCP goes to the pin height above the seen cloth point."""
+        if role != "stabilizer":
+            return super().grasp_point_from_surface(point_world, role)
+        point = np.asarray(point_world, dtype=float).copy()
+        point[2] = HOLD_HEIGHT_M
+        return point
 
+    # --- oracles -----------------------------------------------------------------------------------------
     def _inset_point(self, env: BudsEnv, edge: np.ndarray, s: float, inward: float) -> np.ndarray:
         """World point on the cloth at material height ``s`` near an edge, ``inward`` m into the cloth."""
         track = env.data.xpos[edge]
@@ -398,7 +393,7 @@ class JacketZip(Task):
         s_pin = max(self._s - PIN_BELOW_M, 0.0)
         point = self._inset_point(env, self._track, s_pin, PIN_INSET_M)
         poor = self._inset_point(env, self._far, s_pin, PIN_INSET_M)
-        cam = self._overhead(env)
+        cam = env.camera(self.keypoint_camera)
         slider = env.data.xpos[self._slider]
         grasp_pt = slider + np.array([0.0, -0.004, TAB_HEIGHT_M - SLIDER_HEIGHT_M])
         uv, _ = cam.project(np.stack([point, grasp_pt]))

@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from buds.sim.camera import CameraInfo
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
 from buds.sim.workcell import R_DOWN, TaskXml
@@ -222,7 +221,6 @@ class MarkerCap(Task):
         self._tip_site = np.array([model.site(f"marker{i}/tip").id for i in range(N_MARKERS)])
         self._mouth_site = np.array([model.site(f"cap{i}/mouth").id for i in range(N_MARKERS)])
         self._seat_eq = np.array([model.equality(f"seat/{i}").id for i in range(N_MARKERS)])
-        self._overhead = model.camera("overhead").id
         self._marker_names = [f"marker{i}" for i in range(N_MARKERS)]
         self._cap_names = [f"cap{i}" for i in range(N_MARKERS)]
         self._model = model
@@ -347,12 +345,7 @@ class MarkerCap(Task):
         return None
 
     def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
-        cid = self._overhead
-        cam = CameraInfo.from_mujoco(
-            "overhead", float(self._model.cam_fovy[cid]), env.data.cam_xpos[cid], env.data.cam_xmat[cid],
-            env.width, env.height,
-        )  # fmt: skip
-        return cam.project(points)[0]
+        return env.camera(self.keypoint_camera).project(points)[0]
 
     def oracle(self, env: BudsEnv) -> dict[str, Any]:
         data = env.data

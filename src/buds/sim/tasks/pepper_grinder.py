@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import mujoco
 import numpy as np
 
-from buds.sim.camera import CameraInfo
 from buds.sim.controller import MAX_DROT_RAD
 from buds.sim.ik import ArmKinematics
 from buds.sim.rotations import slerp_matrix
@@ -179,8 +178,6 @@ class PepperGrinder(Task):
         arm = self.stabilizer_arm
         self._stab_q = np.array([model.joint(f"{arm}/{j}").qposadr[0] for j in JOINT_NAMES])
         self._stab_act = np.array([model.actuator(f"{arm}/{j}").id for j in JOINT_NAMES])
-        self._overhead = model.camera(self.keypoint_camera).id
-        self._overhead_fovy = float(model.cam_fovy[self._overhead])
 
     # --- episode -----------------------------------------------------------------------------------------
     def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
@@ -255,24 +252,13 @@ class PepperGrinder(Task):
         R = env.data.xmat[self._top].reshape(3, 3)
         return env.data.xpos[self._top] + R[:, 2] * (self.spec.knob_height / 2)
 
-    def _overhead_camera(self, env: BudsEnv) -> CameraInfo:
-        cid = self._overhead
-        return CameraInfo.from_mujoco(
-            self.keypoint_camera,
-            self._overhead_fovy,
-            env.data.cam_xpos[cid],
-            env.data.cam_xmat[cid],
-            env.width,
-            env.height,
-        )
-
     # --- oracles -----------------------------------------------------------------------------------------
     def oracle(self, env: BudsEnv) -> dict[str, Any]:
         k = min(self._next, self.num_subtasks - 1)
         stab = self.plate_point(k)
         poor = self.plate_point((k + 2) % self.num_subtasks)  # the wrong plate: grinding there does not count
         grasp = self.knob_centre(env)
-        cam = self._overhead_camera(env)
+        cam = env.camera(self.keypoint_camera)
         px, _ = cam.project(np.stack([stab, grasp]))
         actor_grasped = self._actor_grasped(env)
         stab_grasped = "grinder" in env.grasp.held[self.stabilizer_arm]
