@@ -8,10 +8,9 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from buds.sim.camera import CameraInfo
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
-from buds.sim.workcell import CAMERA_FOVY_DEG, TaskXml
+from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
@@ -272,7 +271,6 @@ class CutVegetable(Task):
         self._qadr = np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in self._body])
         self._flesh = np.array([model.equality(f"veg/flesh{i}").id for i in range(self.n_bodies - 1)])
         self._tip = model.site("knife_tip").id
-        self._overhead = model.camera("overhead").id
         self._rest_x = np.array([self.spec.length_m / 2 - self._slice_dims(i)[0] for i in range(self.n_bodies)])
         self._dims = np.array([self._slice_dims(i) for i in range(self.n_bodies)])  # (n, 4)
         self._mass = model.body_mass[self._body].copy()
@@ -437,15 +435,7 @@ class CutVegetable(Task):
         return ok
 
     def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
-        cam = CameraInfo.from_mujoco(
-            "overhead",
-            CAMERA_FOVY_DEG["overhead"],
-            env.data.cam_xpos[self._overhead],
-            env.data.cam_xmat[self._overhead],
-            env.width,
-            env.height,
-        )
-        return cam.project(points)[0]
+        return env.camera(self.keypoint_camera).project(points)[0]
 
     def oracle(self, env: BudsEnv) -> dict[str, Any]:
         hold = self.point_at_arc(env, self.next_cut_arc() + HOLD_OFFSET_M)
