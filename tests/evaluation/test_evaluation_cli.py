@@ -42,6 +42,13 @@ def test_eval_cli_json(models, capsys, method, max_steps):
     assert all(t["failure"] is not None for t in result["trials"])  # progress is always 0 on the bare table
 
 
+def test_loading_a_method_leaves_autograd_on(models):
+    import torch
+
+    load_method("buds", models, make_task(TASK))
+    assert torch.is_grad_enabled()  # a later training in the same process must still get gradients
+
+
 def test_missing_models_folder_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(CheckpointError, match="acting"):
         load_method("buds", tmp_path, make_task(TASK))

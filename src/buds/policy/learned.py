@@ -68,11 +68,8 @@ def load_checkpoint(path: str | os.PathLike, expected_class: type):
     Raises:
         CheckpointError: missing or broken folder, or a model of another class.
     """
-    import torch
-
     from buds.training.load import load_model
 
-    torch.set_grad_enabled(False)
     model, _ = load_model(path)
     if not isinstance(model, expected_class):
         raise CheckpointError(f"{path}: holds a {type(model).__name__}, expected a {expected_class.__name__}")
