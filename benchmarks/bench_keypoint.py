@@ -1,0 +1,77 @@
+"""Keypoint models on held-out seeds: median pixel and world error and in-region rate of a trained f^k or f^g.
+
+Collects a held-out keypoint (or grasp) set from seeds the training never used (``buds.seeds`` block
+``keypoint_heldout``), runs the trained model on it and prints one JSON object. Usage::
+
+    python benchmarks/bench_keypoint.py --task marker_cap --model runs/reproduce/models/marker_cap/keypoint
+    python benchmarks/bench_keypoint.py --task marker_cap --kind grasp --model runs/reproduce/models/marker_cap/grasp
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from buds.collection import CollectConfig
+from buds.collection import run as collect
+from buds.data.keypoints import read_keypoint_set
+from buds.seeds import COLLECT_SEED_BASE
+from buds.training.keypoint import keypoint_metrics
+from buds.training.load import load_model
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", required=True)
+    p.add_argument("--model", required=True, type=Path, help="a keypoint or grasp run folder")
+    p.add_argument("--kind", default="keypoint", choices=("keypoint", "grasp"))
+    p.add_argument("--n", type=int, default=30, help="held-out images")
+    p.add_argument("--variant", default="train")
+    p.add_argument("--data", type=Path, help="an existing held-out set (default: collect one)")
+    args = p.parse_args()
+
+    data = args.data
+    t0 = time.perf_counter()
+    if data is None:
+        data = Path(tempfile.mkdtemp(prefix="buds_heldout_")) / f"{args.kind}.hdf5"
+        collect(
+            CollectConfig(
+                task=args.task,
+                kind=args.kind,
+                out=data,
+                n=args.n,
+                variant=args.variant,
+                seed=COLLECT_SEED_BASE["keypoint_heldout"],
+                progress_bar=False,
+            )
+        )
+    collect_s = time.perf_counter() - t0
+    ks = read_keypoint_set(data)
+    model, _ = load_model(args.model)
+    t0 = time.perf_counter()
+    pred = np.asarray(model.predict(ks.images))
+    infer_ms = (time.perf_counter() - t0) / len(ks) * 1000
+    metrics = keypoint_metrics(pred, ks, np.arange(len(ks)))
+    print(
+        json.dumps(
+            {
+                "task": args.task,
+                "kind": args.kind,
+                "variant": args.variant,
+                "images": len(ks),
+                "image_size": list(ks.images.shape[2:0:-1]),
+                **metrics,
+                "infer_ms_per_image": infer_ms,
+                "collect_s": collect_s,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
