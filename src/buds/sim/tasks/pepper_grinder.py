@@ -38,6 +38,9 @@ MAX_GRIND_HEIGHT_M = 0.10  # grinder bottom at most this high above the plate to
 MIN_UPRIGHT_COS = np.cos(np.deg2rad(20.0))
 CLEARANCE_M = 0.03  # carry height of the grinder's bottom above the plate top
 GRIND_RAD = 4 * np.pi  # two full turns of the top (either direction) grind one plate
+# The centre of each plate darkens as pepper lands on it: what a camera (and f^r) sees of the grinding.
+PEPPER_NONE = np.array([0.97, 0.97, 0.95, 1.0])
+PEPPER_FULL = np.array([0.16, 0.13, 0.11, 1.0])
 PLATE_SPACING_M = 0.15
 # Time constant of the hinge's friction constraint: MuJoCo's default (0.02 s) makes dry friction so soft that, on a
 # top of small inertia, it lets the top slip past a free body that should turn along with it; 2·dt is near-rigid.
@@ -54,6 +57,10 @@ class Region(NamedTuple):
 
 GRINDER_START = Region(x=(-0.30, -0.26), y=(0.40, 0.46))
 PLATE_REGION = Region(x=(-0.16, 0.24), y=(0.38, 0.72))
+
+
+def _rgba(c: np.ndarray) -> str:
+    return " ".join(f"{v:.3f}" for v in c)
 
 
 @dataclass(frozen=True)
@@ -144,8 +151,8 @@ class PepperGrinder(Task):
         plates = "".join(
             f'<body name="plate_{c}" mocap="true" pos="{0.1 * k} 0.8 {PLATE_HALF_THICKNESS_M}">'
             f'<geom type="cylinder" size="{PLATE_RADIUS_M} {PLATE_HALF_THICKNESS_M}" rgba="{rgba}" class="object"/>'
-            f'<geom type="cylinder" size="{PLATE_RADIUS_M * 0.4} 0.0005" pos="0 0 {PLATE_HALF_THICKNESS_M}" '
-            'rgba="0.97 0.97 0.95 1" class="visual"/>'
+            f'<geom name="plate_{c}/pepper" type="cylinder" size="{PLATE_RADIUS_M * 0.6} 0.0005" '
+            f'pos="0 0 {PLATE_HALF_THICKNESS_M}" rgba="{_rgba(PEPPER_NONE)}" class="visual"/>'
             "</body>"
             for k, (c, rgba) in enumerate(PLATE_COLOURS.items())
         )
@@ -170,6 +177,8 @@ class PepperGrinder(Task):
         return TaskXml(worldbody=plates + grinder, graspable=("grinder", "grinder/top"))
 
     def bind(self, model: mujoco.MjModel) -> None:
+        self._model = model
+        self._pepper_geom = np.array([model.geom(f"plate_{c}/pepper").id for c in PLATE_ORDER])
         self._plate_mocap = np.array([model.body_mocapid[model.body(f"plate_{c}").id] for c in PLATE_ORDER])
         self._grinder_q = model.joint("grinder/free").qposadr[0]
         self._twist_q = model.joint("grinder/twist").qposadr[0]
@@ -205,6 +214,7 @@ class PepperGrinder(Task):
         ctl.reset(q)
         self._next = 0  # plates ground in order
         self._ground_rad = 0.0  # hinge rotation accumulated over the next plate
+        self._model.geom_rgba[self._pepper_geom] = PEPPER_NONE
         self._last_angle = 0.0
         self._release_pending = False
 
@@ -219,6 +229,9 @@ class PepperGrinder(Task):
         self._last_angle = angle
         if self._next < self.num_subtasks and self._over_plate(env, self._next):
             self._ground_rad += turned
+            k = self._next
+            fraction = min(self._ground_rad / GRIND_RAD, 1.0)
+            self._model.geom_rgba[self._pepper_geom[k]] = PEPPER_NONE + fraction * (PEPPER_FULL - PEPPER_NONE)
             if self._ground_rad >= GRIND_RAD:
                 self._next += 1
                 self._ground_rad = 0.0
