@@ -11,11 +11,24 @@ pytestmark = pytest.mark.slow
 
 def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
     out = tmp_path / "rep"
-    config = ReproduceConfig(tasks=("marker_cap",), preset="tiny", out=out, workers=1, videos=True,
-                             only_methods=("oracle", "buds", "monolithic"), progress=False)
+    config = ReproduceConfig(
+        tasks=("marker_cap",),
+        preset="tiny",
+        out=out,
+        workers=1,
+        videos=True,
+        only_methods=("oracle", "buds", "monolithic"),
+        progress=False,
+    )
     results = run(config)
     rows = {(r["method"], r["variant"]): r for r in results["rows"]}
-    assert set(rows) == {("oracle", "train"), ("buds", "train"), ("monolithic", "train")}
+    assert set(rows) == {
+        ("oracle", "train"),
+        ("buds", "train"),
+        ("monolithic", "train"),
+        ("buds", "easy"),
+        ("buds", "hard"),
+    }  # Table 2's out-of-distribution rows come with the method
     for r in rows.values():
         assert len(r["trials"]) == 2 and 0.0 <= r["mean"] <= 1.0
         assert set(r["failures"]) >= {"stabilize_point", "restabilize", "grasp", "acting"}
