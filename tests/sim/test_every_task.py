@@ -1,0 +1,44 @@
+"""Smoke test over every registered task: it builds, resets, steps, and keeps the oracle contract."""
+
+import numpy as np
+import pytest
+
+from buds.sim.env import BudsEnv
+from buds.sim.task import task_names
+
+ORACLE_KEYS = {
+    "stabilize_point_world",
+    "stabilize_point_px",
+    "poor_point_world",
+    "restabilize_needed",
+    "actor_grasp_world",
+    "actor_grasp_px",
+    "actor_grasped",
+    "stabilizer_grasped",
+    "stabilizer_in_region",
+    "subtask",
+}
+TASKS = [t for t in task_names() if not t.startswith("test_") and t != "workcell"]
+
+
+def test_the_four_paper_tasks_are_registered():
+    assert set(TASKS) >= {"pepper_grinder", "jacket_zip", "marker_cap", "cut_vegetable"}
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_task_steps_and_keeps_the_oracle_contract(name):
+    env = BudsEnv(name, cameras=(env_camera := "overhead",), width=80, height=60)
+    obs, info = env.reset(seed=0)
+    assert obs in env.observation_space
+    oracle = info["oracle"]
+    assert ORACLE_KEYS <= set(oracle), ORACLE_KEYS - set(oracle)
+    assert np.asarray(oracle["stabilize_point_world"]).shape == (3,)
+    u, v = oracle["stabilize_point_px"]
+    assert 0 <= u < 80 and 0 <= v < 60, "the stabilizing point is in the keypoint camera's view"
+    assert env.task.in_stabilize_region(env, np.asarray(oracle["stabilize_point_world"])[None])[0]
+    assert not env.task.in_stabilize_region(env, np.asarray(oracle["poor_point_world"])[None])[0]
+    assert env.task.policy_cameras and env.task.actor_space in ("xyz", "rpy") and env_camera == env.task.keypoint_camera
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(14, np.float32))
+    assert 0.0 <= info["progress"] <= 1.0 and np.isfinite(reward)
+    env.close()
