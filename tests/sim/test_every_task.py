@@ -4,20 +4,8 @@ import numpy as np
 import pytest
 
 from buds.sim.env import BudsEnv
-from buds.sim.task import task_names
+from buds.sim.task import ORACLE_KEYS, task_names
 
-ORACLE_KEYS = {
-    "stabilize_point_world",
-    "stabilize_point_px",
-    "poor_point_world",
-    "restabilize_needed",
-    "actor_grasp_world",
-    "actor_grasp_px",
-    "actor_grasped",
-    "stabilizer_grasped",
-    "stabilizer_in_region",
-    "subtask",
-}
 TASKS = [t for t in task_names() if not t.startswith("test_") and t != "workcell"]
 
 
@@ -31,7 +19,7 @@ def test_task_steps_and_keeps_the_oracle_contract(name):
     obs, info = env.reset(seed=0)
     assert obs in env.observation_space
     oracle = info["oracle"]
-    assert ORACLE_KEYS <= set(oracle), ORACLE_KEYS - set(oracle)
+    assert set(ORACLE_KEYS) <= set(oracle), set(ORACLE_KEYS) - set(oracle)
     assert np.asarray(oracle["stabilize_point_world"]).shape == (3,)
     u, v = oracle["stabilize_point_px"]
     assert 0 <= u < 80 and 0 <= v < 60, "the stabilizing point is in the keypoint camera's view"

@@ -21,6 +21,19 @@ if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
 
 _REGISTRY: dict[str, type[Task]] = {}
+# Keys every task's oracle provides (see Task.oracle).
+ORACLE_KEYS = (
+    "stabilize_point_world",
+    "stabilize_point_px",
+    "poor_point_world",
+    "restabilize_needed",
+    "actor_grasp_world",
+    "actor_grasp_px",
+    "actor_grasped",
+    "stabilizer_grasped",
+    "stabilizer_in_region",
+    "subtask",
+)
 # The pads reach 12 mm below the TCP: a top-down grasp lower than this would press them into the table.
 MIN_TOPDOWN_GRASP_Z_M = 0.014
 
