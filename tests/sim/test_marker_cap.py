@@ -10,6 +10,7 @@ import pytest
 
 from buds.sim.env import BudsEnv
 from buds.sim.scripted import run_scripted_episode
+from buds.sim.task import ORACLE_KEYS
 from buds.sim.tasks.marker_cap import VARIANTS, MarkerCap
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step; the actor moves at most 0.05 m, caps ride along at ≤ 6 mm
@@ -68,19 +69,7 @@ def test_oracle_contract():
     env = BudsEnv("marker_cap", cameras=(), depth=False)
     env.reset(seed=0)
     oracle = env.task.oracle(env)
-    for key in (
-        "stabilize_point_world",
-        "stabilize_point_px",
-        "poor_point_world",
-        "restabilize_needed",
-        "actor_grasp_world",
-        "actor_grasp_px",
-        "actor_grasped",
-        "stabilizer_grasped",
-        "stabilizer_in_region",
-        "subtask",
-        "actor_release",
-    ):
+    for key in (*ORACLE_KEYS, "actor_release"):  # the shared contract plus this task's release flag
         assert key in oracle
     region = env.task.in_stabilize_region(env, np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]]))
     assert region.tolist() == [True, False]

@@ -11,6 +11,7 @@ import buds  # noqa: F401  (registers the environments)
 from buds.sim.env import BudsEnv
 from buds.sim.roles import Roles
 from buds.sim.scripted import run_scripted_episode
+from buds.sim.task import ORACLE_KEYS
 from buds.sim.tasks.pepper_grinder import GRINDERS, PepperGrinder
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -101,19 +102,7 @@ def test_oracle_keys_and_region():
     env = _env()
     env.reset(seed=0)
     oracle = env.task.oracle(env)
-    for key in (
-        "stabilize_point_world",
-        "stabilize_point_px",
-        "poor_point_world",
-        "restabilize_needed",
-        "actor_grasp_world",
-        "actor_grasp_px",
-        "actor_grasped",
-        "stabilizer_grasped",
-        "stabilizer_in_region",
-        "subtask",
-        "actor_release",
-    ):
+    for key in (*ORACLE_KEYS, "actor_release"):  # the shared contract plus this task's release flag
         assert key in oracle, key
     assert oracle["stabilizer_grasped"] and not oracle["actor_grasped"] and oracle["subtask"] == 0
     points = np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]])
