@@ -4,6 +4,9 @@ RGB = "rgb"
 DEPTH = "depth"
 PROPRIO = "proprio"
 EE_POSE = "ee_pose"
+TCP_OFFSET = (
+    "tcp_offset"  # right TCP position minus left TCP position (m, world frame): where the arms are to each other
+)
 
 CAMERAS = ("overhead", "side", "wrist")
 ARMS = ("left", "right")

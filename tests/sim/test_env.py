@@ -117,6 +117,24 @@ def test_same_seed_gives_identical_observations_over_50_random_steps():
         e.close()
 
 
+def test_ee_pose_quaternions_never_flip_and_tcp_offset_is_right_minus_left():
+    env = BudsEnv("test_box", cameras=())
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(1)
+    previous = obs["ee_pose"]
+    for _ in range(30):  # small random rotations about the gripper-down pose, where w crosses 0
+        a = np.zeros(14, np.float32)
+        a[3:6] = rng.normal(0, 0.1, 3)
+        a[10:13] = rng.normal(0, 0.1, 3)
+        obs = env.step(a)[0]
+        for o in (3, 10):
+            q0, q1 = previous[o : o + 4], obs["ee_pose"][o : o + 4]
+            assert q0 @ q1 > 0.8, "consecutive quaternions of a slowly turning TCP point the same way"
+        np.testing.assert_allclose(obs["tcp_offset"], obs["ee_pose"][7:10] - obs["ee_pose"][0:3], atol=1e-7)
+        previous = obs["ee_pose"]
+    env.close()
+
+
 @pytest.mark.parametrize(
     "bad",
     [np.full(14, np.nan), np.r_[np.zeros(13), np.inf], np.zeros(7), np.zeros((2, 7)), "left", None],

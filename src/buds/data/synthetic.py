@@ -104,6 +104,7 @@ def write_episodes(
                         rng, size, [to_px(pos), to_px(target)], [(220, 30, 30), (30, 220, 30)], w / 12
                     )[0]
                 obs[keys.EE_POSE] = np.array([pos[0], pos[1], 0.0], np.float32)
+                obs[keys.TCP_OFFSET] = np.array([*(target - pos), 0.0], np.float32)
                 delta = (target - pos) / 3
                 action = np.zeros(action_dim, np.float32)
                 action[:2] = delta

@@ -4,7 +4,9 @@ Action ``Box(14)``, per physical arm (left, then right): Δ TCP position (3, wor
 Δ TCP rotation (3, world axis-angle, rad, |·| ≤ 0.3), gripper (1; > 0 closes, ≤ 0 opens). One step is one 10 Hz
 control step (50 physics steps of 2 ms). Observation ``Dict``: ``<camera>_rgb`` uint8 (H, W, 3) and
 ``<camera>_depth`` float32 (H, W) metres for each enabled camera, ``proprio`` float32 (14,) (per arm 6 joint
-angles + gripper opening in m), ``ee_pose`` float32 (14,) (per arm TCP position + quaternion w, x, y, z).
+angles + gripper opening in m), ``ee_pose`` float32 (14,) (per arm TCP position + quaternion w, x, y, z, signed
+to lie in the hemisphere of the gripper-down orientation so it never flips between steps), ``tcp_offset``
+float32 (3,) (right TCP position minus left TCP position: the actor relative to what the stabilizer holds).
 ``info`` carries ``progress``, ``is_success``, ``oracle`` and per-arm command reports (clipping, IK residual).
 """
 
@@ -17,7 +19,7 @@ import mujoco
 import numpy as np
 
 from buds.errors import InvalidActionError, UnknownNameError
-from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB
+from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET
 from buds.sim import workcell
 from buds.sim.camera import CameraInfo
 from buds.sim.controller import ArmController, StepReport, clip_delta
@@ -25,7 +27,7 @@ from buds.sim.grasp import GraspManager
 from buds.sim.gripper import FINGER_TRAVEL_M, STROKE_M
 from buds.sim.ik import ArmKinematics
 from buds.sim.renderer import MAX_DEPTH_M, CameraRenderer
-from buds.sim.rotations import matrix_to_quat
+from buds.sim.rotations import matrix_to_quat, quat_near
 from buds.sim.task import Task, make_task
 from buds.sim.ur16e import JOINT_NAMES
 
@@ -36,6 +38,7 @@ HOME_Q = {
     "right": np.array([1.9941, 2.1182, 2.4402, 2.9059, 0.8701, 0.5672]),
 }
 SUBSTEPS = int(round(1.0 / (workcell.CONTROL_HZ * workcell.TIMESTEP_S)))  # 50
+_QUAT_DOWN = matrix_to_quat(workcell.R_DOWN)  # observed quaternions keep this one's sign (no flips at w = 0)
 WAYPOINTS = 5  # IK waypoints along each control step's linear path
 _ACTION_HIGH = np.array([0.05] * 3 + [0.3] * 3 + [1.0], dtype=np.float32)
 
@@ -107,6 +110,7 @@ class BudsEnv(gym.Env):
                 spaces[f"{cam}_{DEPTH}"] = gym.spaces.Box(0.0, MAX_DEPTH_M, (self.height, self.width), np.float32)
         spaces[PROPRIO] = gym.spaces.Box(-7.0, 7.0, (14,), dtype=np.float32)
         spaces[EE_POSE] = gym.spaces.Box(-2.0, 2.0, (14,), dtype=np.float32)
+        spaces[TCP_OFFSET] = gym.spaces.Box(-4.0, 4.0, (3,), dtype=np.float32)
         self.observation_space = gym.spaces.Dict(spaces)
 
     # --- gymnasium API ---------------------------------------------------------------------------------------
@@ -260,9 +264,10 @@ class BudsEnv(gym.Env):
             proprio.append(self.gripper_opening(arm))
             pos, rot = self.tcp_pose(arm)
             pose.extend(pos)
-            pose.extend(matrix_to_quat(rot))
+            pose.extend(quat_near(matrix_to_quat(rot), _QUAT_DOWN))
         obs[PROPRIO] = np.clip(np.array(proprio, dtype=np.float32), -7.0, 7.0)
         obs[EE_POSE] = np.array(pose, dtype=np.float32)
+        obs[TCP_OFFSET] = obs[EE_POSE][7:10] - obs[EE_POSE][0:3]
         return obs
 
     def _info(self, reports: dict[str, StepReport]) -> dict[str, Any]:

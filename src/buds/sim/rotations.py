@@ -50,6 +50,16 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
+def quat_near(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``q`` or ``-q`` (the same rotation), whichever lies in ``ref``'s hemisphere.
+
+    Observations use it so a quaternion does not flip sign between steps: ``matrix_to_quat``'s ``w >= 0`` rule
+    flips whenever ``w`` crosses 0, which for a downward-pointing gripper (``w`` ≈ 0) happens at every step.
+    """
+    q = np.asarray(q, dtype=float)
+    return q if float(q @ np.asarray(ref, dtype=float)) >= 0 else -q
+
+
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     """Angle (rad) of the rotation taking ``R_a`` to ``R_b``."""
     return float(np.arccos(np.clip((np.trace(R_a.T @ R_b) - 1) / 2, -1.0, 1.0)))
