@@ -41,10 +41,22 @@ def test_keypoint_set_labels_the_oracle_point_inside_its_region(tmp_path):
 def test_acting_and_bimanual_demos(tmp_path):
     (ep,) = read_episodes(_collect(tmp_path, "acting", 1))
     assert ep.actions.shape[1] == 3 and 20 <= len(ep) <= 250
-    assert set(ep.obs) == {"overhead_rgb", "wrist_rgb", "proprio", "ee_pose"}
+    assert set(ep.obs) == {"overhead_rgb", "wrist_rgb", "proprio", "ee_pose", "tcp_offset"}
     assert np.abs(ep.actions).max() <= 0.05 + 1e-6
     (bi,) = read_episodes(_collect(tmp_path, "bimanual", 1))
     assert bi.actions.shape[1] == 14 and len(bi) > len(ep)
+
+
+def test_noisy_acting_demos_record_the_clean_expert_action(tmp_path):
+    """DART-style labels: the executed motion carries the noise, the recorded action does not."""
+    deviation = {}
+    for noise in (0.0, 0.3):
+        path = tmp_path / f"acting_{noise}.hdf5"
+        run(CollectConfig(task=TASK, kind="acting", out=path, n=1, noise=noise, progress_bar=False))
+        (ep,) = read_episodes(path)
+        moved = np.diff(ep.obs["ee_pose"][:, 7:10], axis=0)  # the actor's TCP motion per step
+        deviation[noise] = float(np.median(np.linalg.norm(moved - ep.actions[:-1], axis=1)))
+    assert deviation[0.3] > 2 * deviation[0.0] + 2e-4, deviation
 
 
 def test_restab_rollout_is_labelled_0_then_1(tmp_path):

@@ -20,7 +20,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--start", default=None, help="start condition (jacket_zip: clean|occluded)")
     p.add_argument("--seed", type=int, default=None, help="first seed (default: the kind's block in buds.seeds)")
     p.add_argument("--size", default="160x120", help="WIDTHxHEIGHT")
-    p.add_argument("--noise", type=float, default=0.0, help="scripted actor noise (fraction of max action)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=None,
+        help="scripted actor noise, a fraction of each phase's speed (default: the task's demo_noise for acting demos, else 0)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -28,7 +33,19 @@ def main(args: argparse.Namespace) -> int:
     from buds.sim.snapshot import parse_size
 
     width, height = parse_size(args.size)
-    summary = run(CollectConfig(task=args.task, kind=args.kind, out=args.out, n=args.n, variant=args.variant,
-                                start=args.start, seed=args.seed, width=width, height=height, noise=args.noise))
+    summary = run(
+        CollectConfig(
+            task=args.task,
+            kind=args.kind,
+            out=args.out,
+            n=args.n,
+            variant=args.variant,
+            start=args.start,
+            seed=args.seed,
+            width=width,
+            height=height,
+            noise=args.noise,
+        )
+    )
     print(f"wrote {summary['items']} {args.kind} items from {summary['episodes']} episodes to {summary['out']}")
     return 0

@@ -26,7 +26,7 @@ from buds.errors import ConfigError, UnknownNameError
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
 from buds.sim.env import ARMS, BudsEnv
 from buds.sim.roles import Roles
-from buds.sim.scripted import run_scripted_episode
+from buds.sim.scripted import ActorExpert, run_scripted_episode
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
 DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
@@ -44,7 +44,9 @@ class CollectConfig:
         variant, start: object variant and start condition (Jacket Zip).
         seed: first seed (default: the kind's block in :mod:`buds.seeds`).
         width, height: image size.
-        noise: the scripted actor's action noise (fraction of the maximum action), for varied demos.
+        noise: the scripted actor's action noise (fraction of each phase's speed); ``None``: the task's
+            ``demo_noise`` for ``acting`` demos, 0 for every other kind. The noisy action is executed and the expert's clean action recorded as the label
+            (DART), so ``acting`` demos visit off-course states and show the corrections.
         min_progress: episodes below this progress give no demos.
     """
 
@@ -57,7 +59,7 @@ class CollectConfig:
     seed: int | None = None
     width: int = 160
     height: int = 120
-    noise: float = 0.0
+    noise: float | None = None
     min_progress: float = 0.95
     progress_bar: bool = True
 
@@ -68,7 +70,7 @@ class CollectConfig:
             raise ConfigError(f"CollectConfig.n={self.n} must be ≥ 1")
         if self.seed is not None and not 0 <= self.seed < EVAL_SEED_BASE:
             raise ConfigError(f"CollectConfig.seed={self.seed}: training seeds must lie in [0, {EVAL_SEED_BASE})")
-        if not 0.0 <= self.noise <= 0.5:
+        if self.noise is not None and not 0.0 <= self.noise <= 0.5:
             raise ConfigError(f"CollectConfig.noise={self.noise} outside [0, 0.5]")
 
     @property
@@ -83,13 +85,18 @@ class CollectConfig:
 class _Recorder:
     """Observer that remembers the observation before each step and labels steps by the roles' phase."""
 
-    def __init__(self, roles: Roles, first_obs: dict, first_info: dict):
-        self.roles = roles
+    def __init__(self, roles: Roles, first_obs: dict, first_info: dict, expert: ActorExpert | None = None):
+        self.roles, self.expert = roles, expert
         self.prev_obs, self.prev_info = first_obs, first_info
-        self.steps: list[tuple[str, dict, np.ndarray, dict, dict]] = []  # (phase, obs_before, action14, info_before, info)
+        # (phase, obs_before, action14, info_before, info, actor label: the expert's clean action in act steps)
+        self.steps: list[tuple[str, dict, np.ndarray, dict, dict, np.ndarray | None]] = []
 
     def __call__(self, obs: dict, action14: np.ndarray, info: dict) -> None:
-        self.steps.append((self.roles.phase, self.prev_obs, np.asarray(action14, np.float32), self.prev_info, info))
+        phase = self.roles.phase
+        label = None
+        if phase == "act" and self.expert is not None:
+            label = np.asarray(self.expert.clean_action, np.float32).copy()
+        self.steps.append((phase, self.prev_obs, np.asarray(action14, np.float32), self.prev_info, info, label))
         self.prev_obs, self.prev_info = obs, info
 
 
@@ -112,6 +119,7 @@ def _obs_subset(obs: dict, cameras: tuple[str, ...]) -> dict:
     out = {keys.image_key(c): obs[keys.image_key(c)] for c in cameras}
     out[keys.PROPRIO] = obs[keys.PROPRIO]
     out[keys.EE_POSE] = obs[keys.EE_POSE]
+    out[keys.TCP_OFFSET] = obs[keys.TCP_OFFSET]
     return out
 
 
@@ -187,7 +195,9 @@ def run(config: CollectConfig) -> dict:
         "bimanual": cameras,
     }.get(config.kind, (probe.keypoint_camera,))
     # Keypoint images cycle through the task's keypoint-training variants (Jacket Zip: three jackets).
-    variants = getattr(probe, "keypoint_variants", (config.variant,)) if config.kind == "keypoint" else (config.variant,)
+    variants = (
+        getattr(probe, "keypoint_variants", (config.variant,)) if config.kind == "keypoint" else (config.variant,)
+    )
     # Keypoint and grasp sets need one image per (re)stabilize / pre-grasp: render on demand, not every step.
     obs_cameras = () if config.kind in ("keypoint", "grasp") else record_cameras
     envs = {
@@ -204,7 +214,9 @@ def run(config: CollectConfig) -> dict:
     else:
         writer = KeypointSetWriter(out, meta=meta)
     made, episodes, seed = 0, 0, config.first_seed
-    bar = tqdm(total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar)
+    bar = tqdm(
+        total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar
+    )
     try:
         while made < config.count:
             if episodes >= config.count * MAX_ATTEMPT_FACTOR + 10:
@@ -215,12 +227,15 @@ def run(config: CollectConfig) -> dict:
             env = envs[variants[episodes % len(variants)]]
             obs, info = env.reset(seed=seed)
             roles = Roles(env)
-            recorder = _Recorder(roles, obs, info)
+            noise = (
+                config.noise if config.noise is not None else env.task.demo_noise if config.kind == "acting" else 0.0
+            )
+            expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=noise)
+            recorder = _Recorder(roles, obs, info, expert)
             roles.observers.append(recorder)
             snapshots: list[dict] = []
             if config.kind in ("keypoint", "grasp"):
                 roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
-            expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=config.noise)
             late = None
             if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
                 late = (episodes % max(env.task.num_subtasks - 1, 1), RESTAB_FRAMES // 2)
@@ -230,7 +245,9 @@ def run(config: CollectConfig) -> dict:
             if config.kind in ("keypoint", "grasp"):
                 made += _write_snapshots(config, env, writer, snapshots, seed - 1, made)
             else:
-                made += _write(config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made, late)
+                made += _write(
+                    config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made, late
+                )
             bar.n = min(made, config.count)
             bar.refresh()
     finally:
@@ -247,7 +264,9 @@ def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):
     pre-grasp (``grasp``), render the keypoint camera and read the oracle — the scene just before the arm moves."""
     phase = "stabilize" if kind == "keypoint" else "actor_grasp"
     px_key, world_key = (
-        ("stabilize_point_px", "stabilize_point_world") if kind == "keypoint" else ("actor_grasp_px", "actor_grasp_world")
+        ("stabilize_point_px", "stabilize_point_world")
+        if kind == "keypoint"
+        else ("actor_grasp_px", "actor_grasp_world")
     )
     camera = env.task.keypoint_camera
 
@@ -296,7 +315,7 @@ def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> i
             return 0
         first = int(np.argmax(labels))
         start = max(0, first - (RESTAB_FRAMES - RESTAB_FRAMES // 2))
-        for k, (_, obs, _, _, _) in enumerate(acting[start : start + RESTAB_FRAMES]):
+        for k, (_, obs, *_) in enumerate(acting[start : start + RESTAB_FRAMES]):
             images = {c: obs[keys.image_key(c)] for c in cameras}
             writer.add_step(images, int(k + start >= first), step=k + start)
         writer.end_episode(seed)
@@ -304,7 +323,7 @@ def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> i
     if progress < config.min_progress:
         return 0
     if config.kind == "bimanual":
-        for _, obs, action, _, _ in steps:
+        for _, obs, action, *_ in steps:
             writer.add_step(_obs_subset(obs, cameras), action, reward=0.0, done=False)
         writer.end_episode({"seed": seed, "progress": progress})
         return 1
@@ -318,8 +337,11 @@ def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> i
             segment = moving
             if len(segment) < 2:
                 continue
-        for k, (_, obs, action, _, _) in enumerate(segment):
-            a = _actor_action(env, action) if config.kind == "acting" else action[_arm_slice(env.task.stabilizer_arm)][:3]
+        for k, (_, obs, action, _, _, label) in enumerate(segment):
+            if config.kind == "acting":
+                a = label if label is not None else _actor_action(env, action)
+            else:
+                a = action[_arm_slice(env.task.stabilizer_arm)][:3]
             writer.add_step(_obs_subset(obs, cameras), a, reward=0.0, done=k == len(segment) - 1)
         writer.end_episode({"seed": seed, "progress": progress})
         written += 1

@@ -32,10 +32,15 @@ class ActorExpert(abc.ABC):
         rng: generator for the expert's noise (and any random choice).
         noise: standard deviation of Gaussian noise added to each action, as a fraction of the action's
             maximum magnitude (0 = a clean expert).
+
+    Attributes:
+        clean_action: the last action before its noise (DART-style labels: data collection executes the noisy
+            action, so the demos visit off-course states, and records this one, the expert's correction).
     """
 
     def __init__(self, rng: np.random.Generator, noise: float = 0.0):
         self.rng, self.noise = rng, float(noise)
+        self.clean_action = np.zeros(3)
 
     def reset(self, env: BudsEnv) -> None:
         """Called when the actor has just grasped (start of an acting segment)."""
@@ -45,6 +50,7 @@ class ActorExpert(abc.ABC):
         """Next actor action (3,) in the task's action space, from simulator state."""
 
     def _noisy(self, a: np.ndarray, scale: float) -> np.ndarray:
+        self.clean_action = np.clip(a, -scale, scale)
         if self.noise > 0:
             a = a + self.rng.normal(0.0, self.noise * scale, size=3)
         return np.clip(a, -scale, scale)
@@ -104,7 +110,12 @@ def run_scripted_episode(
     while env.steps < max_steps and env.task.progress(env) < 1.0:
         oracle = env.task.oracle(env)
         needed = bool(oracle.get("restabilize_needed"))
-        if needed and late_restab is not None and result.restabilizations == late_restab[0] and overdue < late_restab[1]:
+        if (
+            needed
+            and late_restab is not None
+            and result.restabilizations == late_restab[0]
+            and overdue < late_restab[1]
+        ):
             overdue += 1
             needed = False
         if needed and condition in ("oracle", "poor"):

@@ -79,6 +79,8 @@ class Task(abc.ABC):
         variants: object variants this task offers; ``"train"`` first.
         max_steps: control steps (10 Hz) before an episode is truncated.
         num_subtasks: sub-goals the progress metric counts (3 cuts, markers, plates); 1 for a continuous task.
+        demo_noise: the scripted actor's noise when it records acting demonstrations (fraction of each phase's
+            speed; the clean action is the label, DART-style), chosen per task so the demos still succeed.
     """
 
     name: ClassVar[str] = ""
@@ -90,6 +92,7 @@ class Task(abc.ABC):
     variants: ClassVar[tuple[str, ...]] = ("train",)
     max_steps: ClassVar[int] = 300
     num_subtasks: ClassVar[int] = 1  # sub-goals in the progress metric (cuts, markers, plates); 1 = continuous
+    demo_noise: ClassVar[float] = 0.0
 
     def __init__(self, variant: str = "train"):
         if variant not in self.variants:

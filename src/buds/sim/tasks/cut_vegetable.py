@@ -168,6 +168,7 @@ class CutVegetable(Task):
     policy_cameras = ("wrist", "side")
     variants = ("train", "easy", "hard")
     max_steps = 300
+    demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
 
     def __init__(self, variant: str = "train"):
         super().__init__(variant)

@@ -130,6 +130,7 @@ class JacketZip(Task):
     policy_cameras = ("overhead", "side")
     variants = tuple(JACKETS)
     max_steps = 450
+    demo_noise = 0.0  # 1 mm per step (0.1) spoiled all of 18 demos: the zipper jams; noise-free demos
     needs_substep = True
 
     # Engagement spring of the slider on the tape.

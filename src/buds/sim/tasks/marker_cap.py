@@ -120,6 +120,7 @@ class MarkerCap(Task):
     policy_cameras = ("overhead", "wrist")
     variants = ("train", "easy", "hard")
     max_steps = 420
+    demo_noise = 0.3  # of the phase speed: 1.8 mm per step approaching, 0.36 mm pushing
 
     def __init__(self, variant: str = "train"):
         super().__init__(variant)
@@ -399,7 +400,8 @@ class MarkerCapExpert(ActorExpert):
         data = env.data
         i = task._held_index(env, task.actor_arm, task._cap_names)
         if i is None:
-            return np.zeros(3)
+            self.clean_action = np.zeros(3)
+            return self.clean_action
         axis = data.xmat[task._m_body[i]].reshape(3, 3)[:, 0]
         tip = data.site_xpos[task._tip_site[i]]
         mouth = data.site_xpos[task._mouth_site[i]]

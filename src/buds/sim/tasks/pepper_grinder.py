@@ -136,6 +136,7 @@ class PepperGrinder(Task):
     actor_space = "rpy"
     variants = ("train", "easy", "hard")
     max_steps = 360
+    demo_noise = 0.1  # of the full twist speed: 0.03 rad per step
     stabilizer_carries = True
 
     num_subtasks = len(PLATE_ORDER)
