@@ -45,7 +45,7 @@ def test_restabilize_path_resets_policy_and_regrasps_after_release():
     acting = FakePolicy()
     keypoint = FakePoint(CENTRE, (W / 2 + 5, 24.0))
     c = Components(acting=acting, keypoint=keypoint, grasp=FakePoint((40.0, 30.0)), restab=FakeRestab(fire_on={3}))
-    log = StabilizeActLoop(robot, c).run()
+    log = StabilizeActLoop(robot, c, LoopConfig(restab_consecutive=1)).run()
     assert log.final_state == "done"
     assert log.restabilizations == 1 and robot.releases == 1 and len(robot.holds) == 2
     assert robot.holds[1][0] == pytest.approx(5 / 50.0)  # the second keypoint, 5 px right at 1 m, f = 50 px
@@ -57,6 +57,32 @@ def test_restabilize_path_resets_policy_and_regrasps_after_release():
     fired = [e for e in log.events if e.restab]
     assert len(fired) == 1 and fired[0].state == "act"
     assert acting.resets == 3  # start, after the restabilize, after the re-grasp
+
+
+def test_restab_needs_consecutive_positives_by_default():
+    """A one-frame flicker of f^r is ignored; three positive steps in a row restabilize once."""
+    robot = FakeRobot(act_steps_to_done=12, actor_grasped=True)
+    restab = FakeRestab(fire_on={2, 5, 6, 7})
+    c = Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE, (W / 2 + 5, 24.0)), restab=restab)
+    log = StabilizeActLoop(robot, c).run()
+    assert LoopConfig().restab_consecutive == 3
+    fired = [e for e in log.events if e.restab]
+    assert log.restabilizations == 1 and len(fired) == 1
+    assert fired[0].restab_prob == 1.0 and restab.calls > 8
+    assert len(robot.actions) == 12  # the flicker and the pending steps kept acting
+
+
+def test_empty_handed_actor_waits_while_a_restab_is_pending():
+    robot = FakeRobot(act_steps_to_done=4, actor_grasped=True)
+    robot.release_at = {2}
+    restab = FakeRestab(fire_on={3, 4, 5})  # f^r turns positive right after the actor lets go
+    c = Components(
+        acting=FakePolicy(), keypoint=FakePoint(CENTRE, (W / 2 + 5, 24.0)), grasp=FakePoint((40.0, 30.0)), restab=restab
+    )
+    log = StabilizeActLoop(robot, c).run()
+    seq = states(log)
+    assert seq.index("restabilize") < seq.index("pregrasp"), seq  # no pre-grasp under the old hold
+    assert any(e.note == "restab pending" for e in log.events)
 
 
 def test_no_valid_depth_is_refused_and_the_arm_does_not_move():
@@ -97,8 +123,8 @@ def test_budget_exhaustion_fails_with_reason():
 
 
 def test_latency_recorded_on_act_steps():
-    robot = FakeRobot(act_steps_to_done=4, actor_grasped=True)
-    c = Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE), restab=FakeRestab(fire_on={1}))
+    robot = FakeRobot(act_steps_to_done=6, actor_grasped=True)
+    c = Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE), restab=FakeRestab(fire_on={1, 2, 3}))
     log = StabilizeActLoop(robot, c).run()
     acts = [e for e in log.events if e.state == "act"]
     assert acts and all(e.latency_ms is not None and e.latency_ms >= 0 for e in acts)

@@ -59,22 +59,35 @@ def test_every_kind_trains_and_reloads(kind, files, tmp_path):
     assert config.kind == kind
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     if kind == "restab":
-        assert {"f1", "precision", "recall", "accuracy"} <= set(metrics)
+        assert {"f1", "precision", "recall", "accuracy", "threshold"} <= set(metrics)
         x = torch.rand(2, 2, 3, SIZE[1], SIZE[0]) * 255
         assert torch.equal(model(x), result.model(x))
+        assert float(model.threshold) == pytest.approx(metrics["threshold"]), "the checkpoint carries f^r's threshold"
     elif kind != "grasp":
         assert "action_mse" in metrics
         assert model.config.action_dim == (14 if kind == "monolithic" else 3)
-        assert model.config.head == "gmm" and model.config.num_modes == (2 if kind == "bc-stabilizer" else 5)
+        head = "deterministic" if kind == "acting" else "gmm"
+        assert model.config.head == head and model.config.num_modes == (2 if kind == "bc-stabilizer" else 5)
         assert torch.equal(model.action_max, result.model.action_max)
         obs = {
             "overhead_rgb": np.zeros((48, 64, 3), np.uint8),
             "wrist_rgb": np.zeros((48, 64, 3), np.uint8),
             "ee_pose": np.zeros(3, np.float32),
+            "tcp_offset": np.zeros(3, np.float32),
         }
         model.reset()
         result.model.reset()
         np.testing.assert_array_equal(model.act(obs), result.model.act(obs))
+
+
+def test_restab_threshold_is_the_f1_best_and_the_highest_on_ties():
+    from buds.training.restab import best_threshold
+
+    labels = np.array([0, 0, 0, 1, 1, 1])
+    threshold, f1 = best_threshold(np.array([0.1, 0.3, 0.6, 0.7, 0.8, 0.9]), labels)
+    assert f1 == 1.0 and threshold == pytest.approx(0.7)  # every threshold in (0.6, 0.7] separates: the highest
+    threshold, f1 = best_threshold(np.array([0.1, 0.2, 0.6, 0.4, 0.7, 0.9]), labels)
+    assert threshold == pytest.approx(0.4) and f1 == pytest.approx(6 / 7)  # (0.2, 0.4] ties; 0.4 is kept
 
 
 def test_same_seed_same_weights_and_resume(files, tmp_path):

@@ -27,7 +27,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--height", type=int, default=120)
     p.add_argument("--video", default="", help="write an mp4 of the first trial here")
     p.add_argument("--video-camera", default="side")
-    p.add_argument("--restab-threshold", type=float, default=0.5)
+    p.add_argument(
+        "--restab-threshold",
+        type=float,
+        default=None,
+        help="f^r's decision threshold (default: the one stored in the restab checkpoint, chosen on validation)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default="", help="also write the JSON result to this file")
 

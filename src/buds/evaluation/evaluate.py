@@ -49,7 +49,8 @@ class EvalConfig:
         width, height: camera image size of the environment.
         video: path of an mp4 of the first trial; empty: none.
         video_camera: camera of the video.
-        restab_threshold: f^r fires at this probability or above.
+        restab_threshold: f^r fires at this probability or above; ``None``: the classifier's own threshold
+            (chosen on its validation episodes at training time).
     """
 
     task: str
@@ -65,7 +66,7 @@ class EvalConfig:
     height: int = 120
     video: str = ""
     video_camera: str = "side"
-    restab_threshold: float = 0.5
+    restab_threshold: float | None = None
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -75,7 +76,7 @@ class EvalConfig:
                 raise ConfigError(f"EvalConfig.{name}={getattr(self, name)}; allowed: >= {lo}")
         if self.height < 24:
             raise ConfigError(f"EvalConfig.height={self.height}; allowed: >= 24")
-        if not 0.0 < self.restab_threshold <= 1.0:
+        if self.restab_threshold is not None and not 0.0 < self.restab_threshold <= 1.0:
             raise ConfigError(f"EvalConfig.restab_threshold={self.restab_threshold}; allowed: (0, 1]")
 
     def make_task(self) -> Task:

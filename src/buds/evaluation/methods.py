@@ -65,14 +65,14 @@ class Method:
         learned: the loaded components by part name (``keypoint``, ``grasp``, ``restab``, ``acting``,
             ``bc_stabilizer``, ``monolithic``).
         loop_config: limits for :class:`~buds.runtime.loop.StabilizeActLoop`.
-        restab_threshold: f^r's decision threshold.
+        restab_threshold: f^r's decision threshold; ``None``: the classifier's own (validation-chosen).
     """
 
     name: str
     task: Task
     learned: dict[str, object] = field(default_factory=dict)
     loop_config: LoopConfig = field(default_factory=LoopConfig)
-    restab_threshold: float = 0.5
+    restab_threshold: float | None = None
 
     @property
     def is_direct(self) -> bool:
@@ -85,6 +85,11 @@ class Method:
         for part in self.learned.values():
             cams.extend(getattr(part, "cameras", ()))
         return tuple(dict.fromkeys(cams))
+
+    def _threshold(self) -> float:
+        if self.restab_threshold is not None:
+            return float(self.restab_threshold)
+        return float(getattr(self.learned.get("restab"), "threshold", 0.5))
 
     def direct_policy(self) -> Policy:
         return self.learned["monolithic"]
@@ -108,7 +113,7 @@ class Method:
             restab=L.get("restab"),
             stabilizer_policy=L["bc_stabilizer"] if bc else None,
             arrival=OracleArrival(env) if bc else None,
-            restab_threshold=self.restab_threshold,
+            restab_threshold=self._threshold(),
         )
 
 

@@ -177,6 +177,9 @@ class BCRNN(nn.Module):
             cam: to_tensor(obs[keys.image_key(cam)], self.config.image_size)[None].to(device)
             for cam in self.config.cameras
         }
+        missing = [k for k in self.config.proprio_keys if k not in obs]
+        if missing:
+            raise KeyError(f"observation lacks {missing}, which this policy was trained on; it has {sorted(obs)}")
         parts = [np.asarray(obs[k], dtype=np.float32).reshape(-1) for k in self.config.proprio_keys]
         proprio = torch.as_tensor(np.concatenate(parts) if parts else np.zeros(0, np.float32), device=device)
         action, self._hidden = self.predict(images, proprio.view(1, 1, -1), self._hidden)

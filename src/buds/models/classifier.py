@@ -35,7 +35,11 @@ class ClassifierConfig:
 
 class RestabClassifier(nn.Module):
     """Images (B, N_cam, 3, H, W) float in [0, 255] -> logits (B,). One ResNet shared by the cameras; the
-    pooled 512-d features of each camera are concatenated and mapped to one logit."""
+    pooled 512-d features of each camera are concatenated and mapped to one logit.
+
+    ``threshold`` (a buffer, saved with the weights) is the probability at which the classifier fires at run
+    time; training sets it to the value that maximises F1 on the validation episodes (0.5 until then).
+    """
 
     def __init__(self, config: ClassifierConfig):
         super().__init__()
@@ -44,6 +48,7 @@ class RestabClassifier(nn.Module):
         self.backbone = ResNet(config.depth, width=config.width)
         del self.backbone.fc
         self.fc = nn.Linear(self.backbone.out_channels * len(config.cameras), 1)
+        self.register_buffer("threshold", torch.tensor(0.5))
 
     def output_shape(self, input_shape: tuple[int, ...] | None = None) -> tuple[()]:
         """One logit per sample: ``forward`` returns (B,)."""

@@ -31,11 +31,13 @@ class HeatmapPointModel:
 
 
 class ClassifierRestab:
-    """f^r: the classifier's probability from the cameras it was trained on."""
+    """f^r: the classifier's probability from the cameras it was trained on; ``threshold`` is the decision
+    threshold stored in the checkpoint (chosen on validation episodes at training time)."""
 
     def __init__(self, net: RestabClassifier):
         self.net = net
         self.cameras = tuple(net.config.cameras)
+        self.threshold = float(net.threshold)
 
     def probability(self, obs: dict[str, np.ndarray]) -> float:
         return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras})

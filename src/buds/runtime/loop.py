@@ -128,6 +128,9 @@ class LoopConfig:
             let go hovers over the scene and occludes the next point, whose depth would then be the arm's (a
             restabilizing stabilizer sees its own gripper). Without it, f^k looks while the old hold is kept.
             Oracle points need no image.
+        restab_consecutive: f^r must be at or above its threshold on this many control steps in a row before
+            the loop restabilizes (1 = the paper: fire on the first positive frame). While a run is pending, an
+            actor holding something keeps acting and an empty-handed actor waits instead of pre-grasping.
     """
 
     max_keypoint_tries: int = 3
@@ -136,9 +139,16 @@ class LoopConfig:
     stabilizer_policy_max_steps: int = 80
     reset_after_restab: bool = True
     clear_view: bool = True
+    restab_consecutive: int = 3
 
     def __post_init__(self):
-        for name in ("max_keypoint_tries", "max_stabilize_tries", "max_grasp_tries", "stabilizer_policy_max_steps"):
+        for name in (
+            "max_keypoint_tries",
+            "max_stabilize_tries",
+            "max_grasp_tries",
+            "stabilizer_policy_max_steps",
+            "restab_consecutive",
+        ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"LoopConfig.{name}={getattr(self, name)}; allowed: >= 1")
 
@@ -203,6 +213,7 @@ class StabilizeActLoop:
         self.hold_point: np.ndarray | None = None
         self.hold_px: np.ndarray | None = None
         self.last_restab: bool | None = None
+        self._restab_run = 0  # consecutive steps with f^r at or above its threshold
         self.log = EpisodeLog()
         self._target: np.ndarray | None = None
         self._kp_tries = self._stab_tries = self._grasp_tries = 0
@@ -374,9 +385,11 @@ class StabilizeActLoop:
             t0 = time.perf_counter()
             prob = float(self.c.restab.probability(obs))
             latency += _ms(t0)
-            fire = prob >= self.c.restab_threshold
+            self._restab_run = self._restab_run + 1 if prob >= self.c.restab_threshold else 0
+            fire = self._restab_run >= self.config.restab_consecutive
         self.last_restab = fire
         if fire:
+            self._restab_run = 0
             self._event(restab=True, restab_prob=prob, latency_ms=latency)
             self.state = LoopState.RESTABILIZE
             return
@@ -386,6 +399,10 @@ class StabilizeActLoop:
             self._event(restab=fire, restab_prob=prob, success=result.success, note="actor release")
             return
         if not self.robot.actor_grasped():
+            if self._restab_run:  # f^r is about to fire: do not pre-grasp under the old hold
+                self.robot.wait()
+                self._event(restab=fire, restab_prob=prob, latency_ms=latency, note="restab pending")
+                return
             self.state = LoopState.PREGRASP
             return
         t0 = time.perf_counter()

@@ -11,11 +11,13 @@ import dataclasses
 import json
 from dataclasses import dataclass
 
+from buds import keys
 from buds.errors import ConfigError, UnknownNameError
 
 KINDS = ("keypoint", "grasp", "restab", "acting", "bc-stabilizer", "monolithic")
 PRESETS = ("quick", "paper")
 DEVICES = ("cpu", "cuda")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 def _check_range(cls: str, name: str, value, lo, hi=None) -> None:
@@ -38,6 +40,7 @@ class TrainConfig:
     lr: float = 1e-4
     weight_decay: float = 1e-4
     warmup_steps: int = 0
+    lr_schedule: str = "constant"  # or "cosine": decay to 0 over the run
     grad_clip: float = 0.0  # 0 = no clipping
     device: str = "cpu"
     resume: bool = False
@@ -62,6 +65,8 @@ class TrainConfig:
         _check_range(name, "lr", self.lr, 1e-12, 1.0)
         _check_range(name, "weight_decay", self.weight_decay, 0.0, 1.0)
         _check_range(name, "warmup_steps", self.warmup_steps, 0)
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"{name}.lr_schedule={self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         _check_range(name, "grad_clip", self.grad_clip, 0.0)
         _check_range(name, "valid_fraction", self.valid_fraction, 0.0, 0.9)
 
@@ -161,6 +166,7 @@ _BC_PAPER = dict(
     weight_decay=0.0,
     epochs=1500,
     steps_per_epoch=100,
+    proprio_keys=(keys.EE_POSE,),  # the paper's p_t: both arms' TCP pose, 14-D
 )
 _BC_QUICK = dict(
     image_size=(64, 48),
@@ -170,10 +176,12 @@ _BC_QUICK = dict(
     rnn_layers=2,
     lr=1e-3,
     weight_decay=0.0,
-    epochs=15,
+    epochs=30,
     steps_per_epoch=20,
     grad_clip=1.0,
+    lr_schedule="cosine",
     encoder_width=0.25,
+    proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
 )
 
 PRESET_VALUES: dict[tuple[str, str], dict] = {
@@ -186,12 +194,15 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
         **_IMAGE_QUICK,
         "image_size": (64, 48),
         "width": 0.5,
-        "epochs": 3,
+        "epochs": 6,
         "batch_size": 32,
         "augment_factor": 2,
+        "lr_schedule": "cosine",
     },
     ("acting", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},
-    ("acting", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 5},
+    # quick: a deterministic head (at 600 steps the GMM's most likely mode missed the rare lift/descend phases)
+    # and 1500 steps (Marker Cap with oracle stabilizing: 0.22 progress after 600 steps, 0.56 after 1500).
+    ("acting", "quick"): {**_BC_QUICK, "head": "deterministic", "num_modes": 5, "epochs": 75},
     ("bc-stabilizer", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 2},
     ("bc-stabilizer", "quick"): {**_BC_QUICK, "head": "gmm", "num_modes": 2},
     ("monolithic", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},

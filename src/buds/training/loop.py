@@ -42,10 +42,14 @@ class TrainResult:
     out: Path
 
 
-def learning_rate(step: int, base_lr: float, warmup_steps: int, total_steps: int) -> float:
-    """Linear warm-up for ``warmup_steps``, then constant (the paper trains at a constant Adam lr)."""
+def learning_rate(step: int, base_lr: float, warmup_steps: int, total_steps: int, schedule: str = "constant") -> float:
+    """Linear warm-up for ``warmup_steps``, then constant (the paper trains at a constant Adam lr) or, for
+    ``schedule="cosine"``, a cosine decay to 0 at ``total_steps`` (short runs end on a settled checkpoint)."""
     if warmup_steps and step < warmup_steps:
         return base_lr * (step + 1) / warmup_steps
+    if schedule == "cosine" and total_steps > warmup_steps:
+        done = min(1.0, (step - warmup_steps) / (total_steps - warmup_steps))
+        return base_lr * 0.5 * (1.0 + math.cos(math.pi * done))
     return base_lr
 
 
@@ -133,7 +137,7 @@ def fit(
             leave=False,
         )
         for batch in bar:
-            lr = learning_rate(step, config.lr, config.warmup_steps, total_steps)
+            lr = learning_rate(step, config.lr, config.warmup_steps, total_steps, config.lr_schedule)
             for group in optimizer.param_groups:
                 group["lr"] = lr
             loss = objective_module(prepare(batch, device, aug))

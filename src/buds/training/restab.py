@@ -1,4 +1,8 @@
-"""Train the restabilizing classifier f^r; validation (by episode) gives F1, precision, recall, accuracy."""
+"""Train the restabilizing classifier f^r; validation (by episode) gives F1, precision, recall, accuracy.
+
+Each validation also chooses the run-time threshold (the F1-best probability on the validation episodes) and
+stores it in the model's ``threshold`` buffer, so the saved checkpoint carries it.
+"""
 
 from __future__ import annotations
 
@@ -28,6 +32,17 @@ def classification_metrics(pred: np.ndarray, label: np.ndarray) -> dict:
         "recall": float(recall),
         "accuracy": float(np.mean(pred == label)),
     }
+
+
+THRESHOLDS = np.round(np.arange(0.05, 1.0, 0.025), 3)
+
+
+def best_threshold(probs: np.ndarray, labels: np.ndarray) -> tuple[float, float]:
+    """(threshold, F1): the probability threshold of :data:`THRESHOLDS` with the highest F1 (the highest such
+    threshold on ties: a spurious restabilize costs more than a late one)."""
+    scores = [classification_metrics(probs >= t, labels)["f1"] for t in THRESHOLDS]
+    best = max(range(len(THRESHOLDS)), key=lambda i: (round(scores[i], 9), THRESHOLDS[i]))
+    return float(THRESHOLDS[best]), float(scores[best])
 
 
 def run(config: RestabTrainConfig) -> TrainResult:
@@ -67,7 +82,11 @@ def run(config: RestabTrainConfig) -> TrainResult:
         logits = torch.cat(
             [m(valid_set.images[s : s + 32].to(device).float()).cpu() for s in range(0, len(valid_set), 32)]
         )
+        labels = valid_set.labels.numpy()
         loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, valid_set.labels).item()
-        return {"valid_loss": loss, **classification_metrics((logits > 0).numpy(), valid_set.labels.numpy())}
+        threshold, f1 = best_threshold(torch.sigmoid(logits).numpy(), labels)
+        m.threshold.fill_(threshold)  # the run-time threshold travels with the checkpoint
+        metrics = classification_metrics((logits > 0).numpy(), labels)
+        return {"valid_loss": loss, **metrics, "threshold": threshold, "f1_at_threshold": f1}
 
     return fit(model, train_set, objective, evaluate, config, prepare)
