@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--noise",
         type=float,
         default=None,
-        help="scripted actor noise, a fraction of each phase's speed (default: the task's demo_noise for acting demos, else 0)",
+        help="actor noise, a fraction of each phase's speed (default: the task's demo_noise for acting, else 0)",
     )
 
 

@@ -45,8 +45,8 @@ class CollectConfig:
         seed: first seed (default: the kind's block in :mod:`buds.seeds`).
         width, height: image size.
         noise: the scripted actor's action noise (fraction of each phase's speed); ``None``: the task's
-            ``demo_noise`` for ``acting`` demos, 0 for every other kind. The noisy action is executed and the expert's clean action recorded as the label
-            (DART), so ``acting`` demos visit off-course states and show the corrections.
+            ``demo_noise`` for ``acting`` demos, 0 for every other kind. The noisy action is executed and the
+            expert's clean action recorded as the label (DART), so ``acting`` demos show corrections.
         min_progress: episodes below this progress give no demos.
     """
 
