@@ -48,6 +48,21 @@ def test_without_restabilizing_only_the_first_plate_counts():
     assert _episode("no_restab", 2).progress == pytest.approx(1 / 3)
 
 
+def test_a_grasp_at_the_seen_knob_top_closes_around_the_knob_middle():
+    """f^g's pixel deprojects onto the knob's cap (what the overhead camera sees); the grasp goes to the middle of
+    the knob, where the oracle grasps, not 3 cm above it."""
+    env = BudsEnv("pepper_grinder", cameras=("overhead",))
+    obs, _ = env.reset(seed=0)
+    oracle = env.task.oracle(env)
+    cam = env.camera("overhead")
+    surface = cam.deproject_pixel(oracle["actor_grasp_px"], obs["overhead_depth"])
+    assert surface[2] - oracle["actor_grasp_world"][2] > 0.02  # the camera sees the top
+    grasp = env.task.grasp_point_from_surface(surface, "actor")
+    assert abs(grasp[2] - oracle["actor_grasp_world"][2]) < 0.004
+    assert np.linalg.norm(grasp[:2] - oracle["actor_grasp_world"][:2]) < 0.01  # about one overhead pixel
+    env.close()
+
+
 def test_a_free_grinder_turns_with_its_top():
     """Nothing holds the body (condition ``none``): the actor's twist turns mostly the whole grinder.
 

@@ -36,6 +36,7 @@ PLATE_TOP_M = 2 * PLATE_HALF_THICKNESS_M
 COUNT_RADIUS_M = 0.035  # grinder axis within this of the plate centre: the pepper lands on the plate
 MAX_GRIND_HEIGHT_M = 0.10  # grinder bottom at most this high above the plate top
 MIN_UPRIGHT_COS = np.cos(np.deg2rad(20.0))
+KNOB_CAP_FRACTION = 0.45  # radius of the knob's round cap, as a fraction of the knob's radius
 CLEARANCE_M = 0.03  # carry height of the grinder's bottom above the plate top
 GRIND_RAD = 4 * np.pi  # two full turns of the top (either direction) grind one plate
 # The centre of each plate darkens as pepper lands on it: what a camera (and f^r) sees of the grinding.
@@ -169,7 +170,7 @@ class PepperGrinder(Task):
             f'damping="{s.twist_damping}" armature="0.001" solreffriction="{TWIST_SOLREF}"/>'
             f'<geom name="grinder/knob" type="cylinder" size="{s.knob_radius} {s.knob_height / 2}" '
             f'pos="0 0 {s.knob_height / 2}" mass="{s.knob_mass}" rgba="{s.knob_rgba}" class="object"/>'
-            f'<geom type="sphere" size="{s.knob_radius * 0.45}" pos="0 0 {s.knob_height}" rgba="{s.knob_rgba}" '
+            f'<geom type="sphere" size="{s.knob_radius * KNOB_CAP_FRACTION}" pos="0 0 {s.knob_height}" rgba="{s.knob_rgba}" '
             'class="visual"/>'
             f'<geom type="box" size="{s.knob_radius * 0.5} 0.004 0.0015" pos="{s.knob_radius * 0.5} 0 '
             f'{s.knob_height + 0.001}" rgba="0.1 0.1 0.1 1" class="visual"/>'
@@ -297,6 +298,16 @@ class PepperGrinder(Task):
         return np.hypot(pts[:, 0] - self.plate_xy[k, 0], pts[:, 1] - self.plate_xy[k, 1]) < COUNT_RADIUS_M
 
     # --- roles -------------------------------------------------------------------------------------------
+    def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
+        """The overhead camera sees the top of the knob's cap; the actor's pads close around the middle of the
+        knob, this far below it. The drop is the training grinder's (a fixed, per-task grasp depth: the robot does
+        not know an unseen grinder's knob)."""
+        point = super().grasp_point_from_surface(point_world, role)
+        if role == "actor":
+            train = GRINDERS["train"]
+            point[2] -= train.knob_height / 2 + KNOB_CAP_FRACTION * train.knob_radius
+        return point
+
     def stabilizer_grasp_rot(self) -> np.ndarray:
         return R_SIDE.copy()
 
