@@ -119,3 +119,18 @@ def test_gymnasium_check_env_without_warnings():
         check_env(env, skip_render_check=True)
     env.close()
     assert not caught, [str(w.message) for w in caught]
+
+
+def test_grasps_from_seen_surfaces_close_at_the_oracle_height():
+    """Deprojected overhead pixels of the hold and the cap land on round surfaces a few mm low; both grasps still
+    close at the task's grasp heights (within 0.5 mm), where the oracle's do."""
+    env = BudsEnv("marker_cap", cameras=("overhead",))
+    obs, _ = env.reset(seed=100001)
+    oracle = env.task.oracle(env)
+    cam = env.camera("overhead")
+    for key, role in (("stabilize_point", "stabilizer"), ("actor_grasp", "actor")):
+        surface = cam.deproject_pixel(oracle[f"{key}_px"], obs["overhead_depth"])
+        grasp = env.task.grasp_point_from_surface(surface, role)
+        assert abs(grasp[2] - oracle[f"{key}_world"][2]) < 5e-4, (key, grasp, oracle[f"{key}_world"])
+        assert np.linalg.norm(grasp[:2] - oracle[f"{key}_world"][:2]) < 0.003
+    env.close()

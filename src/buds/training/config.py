@@ -179,7 +179,6 @@ _BC_QUICK = dict(
     epochs=30,
     steps_per_epoch=20,
     grad_clip=1.0,
-    lr_schedule="cosine",
     encoder_width=0.25,
     proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
 )

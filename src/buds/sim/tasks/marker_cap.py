@@ -339,6 +339,15 @@ class MarkerCap(Task):
             & (local[:, 2] <= r + 0.015)
         )
 
+    def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
+        """Top-down grasps of a lying marker or cap close at a fixed TCP height above the table (the training
+        marker's: a per-task grasp depth, unknown objects included), not at the seen surface, whose height varies
+        over the round barrel by millimetres from one pixel to the next."""
+        point = super().grasp_point_from_surface(point_world, role)
+        train = MarkerCap("train") if self.variant != "train" else self
+        point[2] = max(point[2], train.stab_z if role == "stabilizer" else train.cap_grasp_z)
+        return point
+
     def _held_index(self, env: BudsEnv, arm: str, names: list[str]) -> int | None:
         for k, name in enumerate(names):
             if name in env.grasp.held[arm]:
