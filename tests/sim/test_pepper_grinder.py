@@ -50,17 +50,29 @@ def test_without_restabilizing_only_the_first_plate_counts():
 
 def test_a_grasp_at_the_seen_knob_top_closes_around_the_knob_middle():
     """f^g's pixel deprojects onto the knob's cap (what the overhead camera sees); the grasp goes to the middle of
-    the knob, where the oracle grasps, not 3 cm above it."""
-    env = BudsEnv("pepper_grinder", cameras=("overhead",))
-    obs, _ = env.reset(seed=0)
-    oracle = env.task.oracle(env)
-    cam = env.camera("overhead")
-    surface = cam.deproject_pixel(oracle["actor_grasp_px"], obs["overhead_depth"])
-    assert surface[2] - oracle["actor_grasp_world"][2] > 0.02  # the camera sees the top
-    grasp = env.task.grasp_point_from_surface(surface, "actor")
-    assert abs(grasp[2] - oracle["actor_grasp_world"][2]) < 0.004
-    assert np.linalg.norm(grasp[:2] - oracle["actor_grasp_world"][:2]) < 0.01  # about one overhead pixel
+    the knob, where the oracle grasps, not 3 cm above it; the oracle's own point passes through unchanged."""
+    env = BudsEnv("pepper_grinder", cameras=())
+    env.reset(seed=0)
+    roles, checked = Roles(env), []
+
+    def at_pregrasp(phase):  # the grinder is carried over a plate: what f^g would see now
+        if phase != "actor_grasp":
+            return
+        oracle = env.task.oracle(env)
+        rgb, depth = env.render_camera("overhead")
+        surface = env.camera("overhead").deproject_pixel(oracle["actor_grasp_px"], depth)
+        assert surface[2] - oracle["actor_grasp_world"][2] > 0.02  # the camera sees the top
+        grasp = env.task.grasp_point_from_surface(surface, "actor")
+        assert abs(grasp[2] - oracle["actor_grasp_world"][2]) < 0.004
+        assert np.linalg.norm(grasp[:2] - oracle["actor_grasp_world"][:2]) < 0.01  # about one overhead pixel
+        again = env.task.grasp_point_from_surface(oracle["actor_grasp_world"], "actor")
+        assert np.linalg.norm(again - oracle["actor_grasp_world"]) < 0.004
+        checked.append(phase)
+
+    roles.phase_listeners.append(at_pregrasp)
+    run_scripted_episode(env, "oracle", env.task.make_actor_expert(np.random.default_rng(0)), roles=roles)
     env.close()
+    assert len(checked) == 3  # one pre-grasp per plate
 
 
 def test_a_free_grinder_turns_with_its_top():

@@ -299,13 +299,14 @@ class PepperGrinder(Task):
 
     # --- roles -------------------------------------------------------------------------------------------
     def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
-        """The overhead camera sees the top of the knob's cap; the actor's pads close around the middle of the
-        knob, this far below it. The drop is the training grinder's (a fixed, per-task grasp depth: the robot does
-        not know an unseen grinder's knob)."""
+        """The overhead camera sees the top of the knob's cap, 3 cm above the middle of the knob where the actor's
+        pads close. The actor grasps once the stabilizer holds the grinder at its carry height over a plate, so
+        the knob's middle is at a fixed height: the training grinder's (a per-task grasp height; the robot does not
+        know an unseen grinder's knob). Idempotent, so oracle grasp points pass through unchanged."""
         point = super().grasp_point_from_surface(point_world, role)
         if role == "actor":
             train = GRINDERS["train"]
-            point[2] -= train.knob_height / 2 + KNOB_CAP_FRACTION * train.knob_radius
+            point[2] = PLATE_TOP_M + CLEARANCE_M + train.body_height + train.knob_height / 2
         return point
 
     def stabilizer_grasp_rot(self) -> np.ndarray:
