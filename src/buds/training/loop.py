@@ -150,7 +150,6 @@ def fit(
             losses.append(loss.item())
             bar.set_postfix(loss=f"{losses[-1]:.4f}")
         train_loss = all_mean(sum(losses) / max(len(losses), 1), info)
-        broadcast_buffers(model, info)
 
         if info.is_main:
             model.eval()
@@ -166,6 +165,8 @@ def fit(
             )
             checkpoint.save_checkpoint(out, model, config)
             checkpoint.save_train_state(out, optimizer, {"epoch": epoch + 1, "step": step})
+        # Rank 0's buffers to every rank: BatchNorm statistics, and what its evaluation set (f^r's threshold).
+        broadcast_buffers(model, info)
         barrier(info)
 
     if info.is_main:
