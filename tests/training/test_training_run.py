@@ -90,6 +90,18 @@ def test_restab_threshold_is_the_f1_best_and_the_highest_on_ties():
     assert threshold == pytest.approx(0.4) and f1 == pytest.approx(6 / 7)  # (0.2, 0.4] ties; 0.4 is kept
 
 
+def test_cosine_schedule_decays_to_zero_after_warmup_and_constant_stays():
+    from buds.training.loop import learning_rate
+
+    assert learning_rate(0, 1e-3, 10, 110, "cosine") == pytest.approx(1e-4)  # warm-up first
+    assert learning_rate(10, 1e-3, 10, 110, "cosine") == pytest.approx(1e-3)
+    assert learning_rate(60, 1e-3, 10, 110, "cosine") == pytest.approx(5e-4)
+    assert learning_rate(110, 1e-3, 10, 110, "cosine") == pytest.approx(0.0, abs=1e-12)
+    assert learning_rate(60, 1e-3, 10, 110, "constant") == 1e-3
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        preset_config("restab", "quick", data="x", out="y", lr_schedule="step")
+
+
 def test_same_seed_same_weights_and_resume(files, tmp_path):
     a = run(_config("restab", files, tmp_path / "a", epochs=2, seed=3))
     b = run(_config("restab", files, tmp_path / "b", epochs=2, seed=3))

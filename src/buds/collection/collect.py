@@ -85,7 +85,7 @@ class CollectConfig:
 class _Recorder:
     """Observer that remembers the observation before each step and labels steps by the roles' phase."""
 
-    def __init__(self, roles: Roles, first_obs: dict, first_info: dict, expert: ActorExpert | None = None):
+    def __init__(self, roles: Roles, first_obs: dict, first_info: dict, expert: ActorExpert):
         self.roles, self.expert = roles, expert
         self.prev_obs, self.prev_info = first_obs, first_info
         # (phase, obs_before, action14, info_before, info, actor label: the expert's clean action in act steps)
@@ -93,9 +93,7 @@ class _Recorder:
 
     def __call__(self, obs: dict, action14: np.ndarray, info: dict) -> None:
         phase = self.roles.phase
-        label = None
-        if phase == "act" and self.expert is not None:
-            label = np.asarray(self.expert.clean_action, np.float32).copy()
+        label = np.asarray(self.expert.clean_action, np.float32) if phase == "act" else None
         self.steps.append((phase, self.prev_obs, np.asarray(action14, np.float32), self.prev_info, info, label))
         self.prev_obs, self.prev_info = obs, info
 
@@ -126,11 +124,6 @@ def _obs_subset(obs: dict, cameras: tuple[str, ...]) -> dict:
 def _arm_slice(arm: str) -> slice:
     k = ARMS.index(arm)
     return slice(7 * k, 7 * k + 7)
-
-
-def _actor_action(env: BudsEnv, action14: np.ndarray) -> np.ndarray:
-    a = action14[_arm_slice(env.task.actor_arm)]
-    return a[3:6] if env.task.actor_space == "rpy" else a[0:3]
 
 
 def _segments(steps, phase: str):
@@ -213,6 +206,7 @@ def run(config: CollectConfig) -> dict:
         writer = RestabSetWriter(out, cameras=record_cameras, meta=meta)
     else:
         writer = KeypointSetWriter(out, meta=meta)
+    noise = config.noise if config.noise is not None else (probe.demo_noise if config.kind == "acting" else 0.0)
     made, episodes, seed = 0, 0, config.first_seed
     bar = tqdm(
         total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar
@@ -227,9 +221,6 @@ def run(config: CollectConfig) -> dict:
             env = envs[variants[episodes % len(variants)]]
             obs, info = env.reset(seed=seed)
             roles = Roles(env)
-            noise = (
-                config.noise if config.noise is not None else env.task.demo_noise if config.kind == "acting" else 0.0
-            )
             expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=noise)
             recorder = _Recorder(roles, obs, info, expert)
             roles.observers.append(recorder)
@@ -339,7 +330,7 @@ def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> i
                 continue
         for k, (_, obs, action, _, _, label) in enumerate(segment):
             if config.kind == "acting":
-                a = label if label is not None else _actor_action(env, action)
+                a = label  # the expert's clean action (DART); the executed one is in ``action``
             else:
                 a = action[_arm_slice(env.task.stabilizer_arm)][:3]
             writer.add_step(_obs_subset(obs, cameras), a, reward=0.0, done=k == len(segment) - 1)

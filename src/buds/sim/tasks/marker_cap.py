@@ -40,7 +40,13 @@ SEAT_TRAVEL_FRACTION = 0.85  # plug travel (fraction of the seat depth) at which
 STOP_HALF_M = 0.0012  # half-width of the cap's internal stop face
 PLUG_HALF_M = 0.0015  # half-width of the plug face (stop + plug < lateral tolerance: only aligned caps engage)
 REGION_REACH_M = 0.07  # valid stabilizing region: the barrel up to this far behind the tip section
+CAP_HALF_HEIGHT_FRACTION = 0.92  # of the barrel radius: the cap floats 0.5 mm above the table when aligned
 STABILIZE_BEHIND_M = 0.03  # oracle hold point: this far behind the tip section's shoulder
+
+
+def _grasp_heights(spec: MarkerSpec) -> tuple[float, float]:
+    """TCP heights of the stabilizer's hold (pads on the barrel's sides) and of the actor's cap grasp."""
+    return 0.0125 + 0.5 * spec.radius, 0.0125 + 0.5 * CAP_HALF_HEIGHT_FRACTION * spec.radius
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -128,10 +134,9 @@ class MarkerCap(Task):
         s = self.spec
         self.barrel_half = (s.length - s.tip_length) / 2
         self.shoulder_x = s.length / 2 - s.tip_length  # marker frame: axis along x, open end at +x
-        self.cap_half_h = 0.92 * s.radius  # cap collision half-height: floats 0.5 mm above the table when aligned
-        self.stab_z = 0.0125 + 0.5 * s.radius  # TCP height that puts the pads on the barrel's sides
+        self.cap_half_h = CAP_HALF_HEIGHT_FRACTION * s.radius
+        self.stab_z, self.cap_grasp_z = _grasp_heights(s)
         self.tip_z = 0.0125 + 0.5 * s.tip_radius
-        self.cap_grasp_z = 0.0125 + 0.5 * self.cap_half_h
         # Grasp the cap towards its closed end so the pads stay 2 mm clear of the marker's end once seated.
         self.cap_grasp_x = max(0.0, -s.cap_length / 2 + s.tip_length + PAD_HALF_WIDTH_M + 0.002)
         self.seated = np.zeros(N_MARKERS, dtype=bool)
@@ -344,8 +349,8 @@ class MarkerCap(Task):
         marker's: a per-task grasp depth, unknown objects included), not at the seen surface, whose height varies
         over the round barrel by millimetres from one pixel to the next."""
         point = super().grasp_point_from_surface(point_world, role)
-        train = MarkerCap("train") if self.variant != "train" else self
-        point[2] = max(point[2], train.stab_z if role == "stabilizer" else train.cap_grasp_z)
+        stab_z, cap_z = _grasp_heights(VARIANTS["train"])
+        point[2] = max(point[2], stab_z if role == "stabilizer" else cap_z)
         return point
 
     def _held_index(self, env: BudsEnv, arm: str, names: list[str]) -> int | None:
