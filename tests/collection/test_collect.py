@@ -73,3 +73,10 @@ def test_bad_collection_config_is_refused(tmp_path):
         CollectConfig(task=TASK, kind="teleop", out=tmp_path / "x.hdf5")
     with pytest.raises(ConfigError, match="evaluation|training seeds"):
         CollectConfig(task=TASK, kind="acting", out=tmp_path / "x.hdf5", seed=100_000)
+
+
+def test_grasp_data_of_a_pregrasped_tool_is_refused_at_once(tmp_path):
+    out = tmp_path / "grasp.hdf5"
+    with pytest.raises(ConfigError, match="holds its tool from the start"):
+        run(CollectConfig(task="cut_vegetable", kind="grasp", out=out, n=3, progress_bar=False))
+    assert not out.exists()  # refused before any episode or file

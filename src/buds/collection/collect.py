@@ -180,6 +180,11 @@ def run(config: CollectConfig) -> dict:
 
     task_kwargs = {} if config.start is None else {"start": config.start}
     probe = make_task(config.task, variant=config.variant, **task_kwargs)
+    if config.kind == "grasp" and probe.actor_pregrasped:
+        raise ConfigError(
+            f"{config.task}'s actor holds its tool from the start and never grasps: there is no grasp data to "
+            "collect (the task needs no grasp model)"
+        )
     cameras = tuple(dict.fromkeys((probe.keypoint_camera, *probe.policy_cameras)))
     record_cameras = {
         "acting": tuple(probe.policy_cameras),

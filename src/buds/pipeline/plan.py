@@ -30,6 +30,23 @@ MODELS = {
 }
 
 
+def _pregrasped(task: str) -> bool:
+    from buds.sim.task import make_task
+
+    return make_task(task).actor_pregrasped
+
+
+def datasets_for(task: str) -> dict[str, tuple[str, int]]:
+    """:data:`DATASETS` of ``task``: no ``grasp`` set when its actor holds its tool from the start (Cut Vegetable)."""
+    return {k: v for k, v in DATASETS.items() if not (k == "grasp" and _pregrasped(task))}
+
+
+def models_for(task: str) -> dict[str, tuple[str, str]]:
+    """:data:`MODELS` of ``task`` whose dataset it has."""
+    have = datasets_for(task)
+    return {k: v for k, v in MODELS.items() if v[1] in have or v[1] == "acting"}
+
+
 @dataclass(frozen=True)
 class Row:
     """One evaluation: a method on a task's variant and start condition."""

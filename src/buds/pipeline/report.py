@@ -122,6 +122,34 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     plt.close(fig)
 
 
+def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> str:
+    """Markdown: minutes of collection, training and evaluation per task (summed finished stages), and the total."""
+    lines = ["| Task | Collection | Training | Evaluation | Total |", "|---|---|---|---|---|"]
+    total = {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0}
+    for task in tasks:
+        t = times.get(task, {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0})
+        for k in total:
+            total[k] += t[k]
+        cells = [f"{t[k] / 60:.1f}" for k in total] + [f"{sum(t.values()) / 60:.1f}"]
+        lines.append(f"| {TASK_TITLES[task]} | " + " | ".join(cells) + " |")
+    cells = [f"**{total[k] / 60:.1f}**" for k in total] + [f"**{sum(total.values()) / 60:.1f}**"]
+    lines.append("| All | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def latency_table(rows: list[dict]) -> str:
+    """Markdown: BUDS decision latency (median and p95 ms per step) per evaluated BUDS row."""
+    lines = ["| Task | Objects | Start | Method | Median ms | p95 ms |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lat = r["latency_ms"]
+        if r["method"].startswith("buds") and lat["median"] is not None:
+            lines.append(
+                f"| {TASK_TITLES[r['task']]} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | "
+                f"{lat['median']:.1f} | {lat['p95']:.1f} |"
+            )
+    return "\n".join(lines)
+
+
 def write_report(out: Path, results: dict) -> None:
     """``report.md`` and ``success.png`` in ``out`` from a ``results.json`` object."""
     from buds.pipeline.reproduce import stage_times
@@ -129,8 +157,6 @@ def write_report(out: Path, results: dict) -> None:
     rows = results["rows"]
     tasks = tuple(t for t in TASKS if t in results["tasks"])
     bar_chart(rows, tasks, out / "success.png")
-    times = stage_times(out)
-    latency = [r["latency_ms"]["median"] for r in rows if r["method"] == "buds" and r["latency_ms"]["median"]]
     text = f"""# buds reproduce — preset `{results["preset"]}`
 
 Success is the fraction of the task completed (the paper's metric), mean ± std over the trials of each row, in %;
@@ -145,11 +171,16 @@ our figure first, the paper's real-robot figure in brackets. Failure counts use 
 
 ![success](success.png)
 
-## Time and latency
-Wall time {results["wall_s"] / 60:.1f} min for this run (stages finished in earlier runs are reused): collection
-{times["collect_s"] / 60:.1f} min, training {times["train_s"] / 60:.1f} min, evaluation {times["eval_s"] / 60:.1f} min
-(summed over every finished stage). BUDS decision latency (restab classifier + acting policy per step, plus the
-keypoint model when restabilizing), median per row: {", ".join(f"{x:.1f}" for x in latency) or "—"} ms.
+## Time
+This run took {results["wall_s"] / 60:.1f} min; stages finished by earlier runs were reused. Minutes per stage, each
+summed over the stage's finished parts whichever run made them (what one run from scratch takes):
+
+{time_table(stage_times(out), tasks)}
+
+## BUDS decision latency
+Per step: restab classifier + acting policy, plus the keypoint model when restabilizing.
+
+{latency_table(rows)}
 
 Rollout videos: `videos/<task>__<method>.mp4`. Every row's trials, seeds and failure labels: `eval/*.json`.
 """

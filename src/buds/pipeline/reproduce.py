@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from buds.errors import ConfigError, UnknownNameError
-from buds.pipeline.plan import DATASETS, DEFAULT_TASK, MODELS, TASKS, Row, rows_for
+from buds.pipeline.plan import DEFAULT_TASK, TASKS, Row, datasets_for, models_for, rows_for
 from buds.pipeline.subset import write_first_episodes
 
 PRESETS = ("quick", "paper", "tiny")
@@ -90,7 +90,7 @@ def collect_stage(config: ReproduceConfig, task: str) -> dict[str, Path]:
     folder = config.out / "data" / task
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for name, (kind, n) in DATASETS.items():
+    for name, (kind, n) in datasets_for(task).items():
         path, done = folder / f"{name}.hdf5", folder / f"{name}.done"
         files[name] = path
         if done.exists():
@@ -127,7 +127,7 @@ def train_stage(config: ReproduceConfig, task: str, files: dict[str, Path]) -> d
 
     folder = config.out / "models" / task
     out = {}
-    for name, (kind, dataset) in MODELS.items():
+    for name, (kind, dataset) in models_for(task).items():
         run_dir = folder / name
         out[name] = run_dir
         if (run_dir / "metrics.json").exists():
@@ -223,15 +223,24 @@ def run(config: ReproduceConfig) -> dict:
     return results
 
 
-def stage_times(out: Path) -> dict[str, float]:
-    """Wall seconds of each finished stage under ``out`` (collection, training, evaluation), for the report."""
-    times = {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0}
+def stage_times(out: Path) -> dict[str, dict[str, float]]:
+    """Wall seconds of each finished stage under ``out``, per task: ``{task: {collect_s, train_s, eval_s}}``.
+
+    Every stage records its own wall time when it finishes, so the sums add up work done across reruns: what a run
+    from scratch would take when the stages run one after another.
+    """
+    times: dict[str, dict[str, float]] = {}
+
+    def add(task: str, stage: str, seconds: float) -> None:
+        times.setdefault(task, {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0})[stage] += seconds
+
     for done in (out / "data").glob("*/*.done"):
-        times["collect_s"] += json.loads(done.read_text()).get("wall_s", 0.0)
+        add(done.parent.name, "collect_s", json.loads(done.read_text()).get("wall_s", 0.0))
     for wall in (out / "models").glob("*/*/wall_s.json"):
-        times["train_s"] += json.loads(wall.read_text())["wall_s"]
+        add(wall.parent.parent.name, "train_s", json.loads(wall.read_text())["wall_s"])
     for ev in (out / "eval").glob("*.json"):
-        times["eval_s"] += json.loads(ev.read_text()).get("wall_s", 0.0)
+        row = json.loads(ev.read_text())
+        add(row["task"], "eval_s", row.get("wall_s", 0.0))
     return times
 
 

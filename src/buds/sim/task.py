@@ -81,6 +81,8 @@ class Task(abc.ABC):
         num_subtasks: sub-goals the progress metric counts (3 cuts, markers, plates); 1 for a continuous task.
         demo_noise: the scripted actor's noise when it records acting demonstrations (fraction of each phase's
             speed; the clean action is the label, DART-style), chosen per task so the demos still succeed.
+        actor_pregrasped: the actor holds its tool from the start and never grasps (Cut Vegetable's knife): the
+            task has no grasp keypoint data or model.
     """
 
     name: ClassVar[str] = ""
@@ -93,6 +95,7 @@ class Task(abc.ABC):
     max_steps: ClassVar[int] = 300
     num_subtasks: ClassVar[int] = 1  # sub-goals in the progress metric (cuts, markers, plates); 1 = continuous
     demo_noise: ClassVar[float] = 0.0
+    actor_pregrasped: ClassVar[bool] = False
 
     def __init__(self, variant: str = "train"):
         if variant not in self.variants:

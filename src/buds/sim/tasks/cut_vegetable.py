@@ -169,6 +169,7 @@ class CutVegetable(Task):
     variants = ("train", "easy", "hard")
     max_steps = 300
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
+    actor_pregrasped = True  # the knife is in the actor's gripper from the start
 
     def __init__(self, variant: str = "train"):
         super().__init__(variant)
