@@ -7,7 +7,7 @@ Kinds (defaults are the paper's sizes):
 | ``acting`` | actor acting segments (obs, 3-D action) while the stabilizer holds the oracle point | 20 demos |
 | ``keypoint`` | overhead image + oracle stabilizing pixel, depth, valid-region mask, calibration | 30 images |
 | ``grasp`` | overhead image + the actor's oracle grasp pixel | 30 images |
-| ``restab`` | policy-camera frames, labelled 0 before and 1 after the oracle's "restabilize needed" | 20 rollouts |
+| ``restab`` | 100 policy-camera frames per rollout, labelled by the oracle's "restabilize needed": up to 50 ones (one restabilize is delayed 50 steps) and 0s spread over every acting and pre-grasp frame | 20 rollouts |
 | ``stabilizer`` | the stabilizer moving to the oracle point (obs, its Δxyz) for BC-Stabilizer | 20 demos |
 | ``bimanual`` | whole episodes with 14-D actions for Monolithic | 20 demos |
 
@@ -139,19 +139,6 @@ def _segments(steps, phase: str):
         yield run
 
 
-def _between_stabilizations(steps, j: int) -> list:
-    """Steps after the ``j``-th stabilize motion (0-based) ends and before the next one starts."""
-    count, out = -1, []
-    previous = None
-    for step in steps:
-        if step[0] == "stabilize" and previous != "stabilize":
-            count += 1
-        if count == j and step[0] != "stabilize":
-            out.append(step)
-        previous = step[0]
-    return out
-
-
 def _region_mask(env: BudsEnv, camera: str, depth: np.ndarray, kind: str, point_world: np.ndarray) -> np.ndarray:
     """Pixels (H, W) whose surface point is a valid stabilizing point (keypoint sets) or within 1.5 cm of the
     grasp point (grasp sets)."""
@@ -242,7 +229,7 @@ def run(config: CollectConfig) -> dict:
                 made += _write_snapshots(config, env, writer, snapshots, seed - 1, made)
             else:
                 made += _write(
-                    config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made, late
+                    config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made
                 )
             bar.n = min(made, config.count)
             bar.refresh()
@@ -299,23 +286,30 @@ def _write_snapshots(config, env, writer, snapshots, seed, made) -> int:
     return written
 
 
-def _write(config, env, writer, steps, cameras, progress, seed, made, late) -> int:
+def _write_restab(writer, steps, cameras, seed) -> int:
+    """One restab rollout: up to ``RESTAB_FRAMES / 2`` frames labelled 1 (from the first, the delayed restabilize's
+    included) and negatives spread evenly over every acting and pre-grasp frame of the episode — every segment,
+    including the first frames after each hold and the last segment, which f^r sees at run time and must call 0."""
+    frames = [s for s in steps if s[0] in ("act", "actor_grasp")]
+    labels = np.array([bool(s[3]["oracle"].get("restabilize_needed")) for s in frames])
+    positives = np.flatnonzero(labels)[: RESTAB_FRAMES // 2]
+    if len(positives) == 0:
+        return 0
+    negatives = np.flatnonzero(~labels)
+    take = min(len(negatives), RESTAB_FRAMES - len(positives))
+    negatives = negatives[np.round(np.linspace(0, len(negatives) - 1, take)).astype(int)] if take else negatives[:0]
+    for k in np.union1d(positives, negatives):
+        obs = frames[k][1]
+        writer.add_step({c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k))
+    writer.end_episode(seed)
+    return 1
+
+
+def _write(config, env, writer, steps, cameras, progress, seed, made) -> int:
     """Write what one episode gives for ``config.kind``; returns the number of items written."""
     remaining = config.count - made
     if config.kind == "restab":
-        acting = [s for s in _between_stabilizations(steps, late[0]) if s[0] == "act"]
-        if not acting:
-            return 0
-        labels = np.array([bool(s[3]["oracle"].get("restabilize_needed")) for s in acting])
-        if not labels.any():
-            return 0
-        first = int(np.argmax(labels))
-        start = max(0, first - (RESTAB_FRAMES - RESTAB_FRAMES // 2))
-        for k, (_, obs, *_) in enumerate(acting[start : start + RESTAB_FRAMES]):
-            images = {c: obs[keys.image_key(c)] for c in cameras}
-            writer.add_step(images, int(k + start >= first), step=k + start)
-        writer.end_episode(seed)
-        return 1
+        return _write_restab(writer, steps, cameras, seed)
     if progress < config.min_progress:
         return 0
     if config.kind == "bimanual":
