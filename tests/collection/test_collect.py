@@ -59,14 +59,16 @@ def test_noisy_acting_demos_record_the_clean_expert_action(tmp_path):
     assert deviation[0.3] > 2 * deviation[0.0] + 2e-4, deviation
 
 
-def test_restab_rollout_has_delayed_positives_and_negatives_from_the_whole_episode(tmp_path):
+def test_restab_rollout_has_delayed_positives_boundary_and_spread_negatives(tmp_path):
     rs = read_restab_set(_collect(tmp_path, "restab", 1))  # episode 0 delays Marker Cap's first restabilize
     labels, steps = rs.labels, rs.steps
     assert len(labels) == 100 and np.all(np.diff(steps) > 0)  # the paper's 100 frames, in time order
     ones = np.flatnonzero(labels)
-    assert 30 <= len(ones) <= 50 and np.all(np.diff(ones[-30:]) == 1)  # the delayed restabilize: a run of 1s
-    assert labels[0] == 0 and steps[0] < 5  # the first frames of the first hold
-    assert (labels[ones[-1] + 1 :] == 0).sum() > 10  # the segments after it (the last one included) give 0s too
+    assert len(ones) == 34 and np.all(np.diff(steps[ones]) == 1)  # the delayed restabilize: a run of 1s
+    before = np.arange(ones[0] - 33, ones[0])
+    assert np.all(labels[before] == 0) and np.all(np.diff(steps[before]) == 1)  # the frames just before, all 0
+    assert steps[0] < 5  # spread 0s: the first frames of the first hold
+    assert (labels[ones[-1] + 1 :] == 0).sum() > 10  # and the segments after it (the last one included)
 
 
 def test_bad_collection_config_is_refused(tmp_path):

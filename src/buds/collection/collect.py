@@ -7,7 +7,7 @@ Kinds (defaults are the paper's sizes):
 | ``acting`` | actor acting segments (obs, 3-D action) while the stabilizer holds the oracle point | 20 demos |
 | ``keypoint`` | overhead image + oracle stabilizing pixel, depth, valid-region mask, calibration | 30 images |
 | ``grasp`` | overhead image + the actor's oracle grasp pixel | 30 images |
-| ``restab`` | 100 policy-camera frames per rollout, labelled by the oracle's "restabilize needed": up to 50 ones (one restabilize is delayed 50 steps) and 0s spread over every acting and pre-grasp frame | 20 rollouts |
+| ``restab`` | 100 policy-camera frames per rollout, labelled by the oracle's "restabilize needed": a third 1s (one restabilize is delayed 50 steps), a third the 0s just before them, a third 0s spread over the episode | 20 rollouts |
 | ``stabilizer`` | the stabilizer moving to the oracle point (obs, its Δxyz) for BC-Stabilizer | 20 demos |
 | ``bimanual`` | whole episodes with 14-D actions for Monolithic | 20 demos |
 
@@ -287,18 +287,23 @@ def _write_snapshots(config, env, writer, snapshots, seed, made) -> int:
 
 
 def _write_restab(writer, steps, cameras, seed) -> int:
-    """One restab rollout: up to ``RESTAB_FRAMES / 2`` frames labelled 1 (from the first, the delayed restabilize's
-    included) and negatives spread evenly over every acting and pre-grasp frame of the episode — every segment,
-    including the first frames after each hold and the last segment, which f^r sees at run time and must call 0."""
+    """One restab rollout of ``RESTAB_FRAMES`` frames over the acting and pre-grasp steps, in three thirds: the 1s
+    from the first one on (the delayed restabilize), the 0s just before it (the hard negatives at the boundary) and 0s
+    spread evenly over the rest of the episode — every segment, including the first frames after each hold and the
+    segment after the last restabilize, which f^r sees at run time and must call 0."""
     frames = [s for s in steps if s[0] in ("act", "actor_grasp")]
     labels = np.array([bool(s[3]["oracle"].get("restabilize_needed")) for s in frames])
-    positives = np.flatnonzero(labels)[: RESTAB_FRAMES // 2]
-    if len(positives) == 0:
+    ones = np.flatnonzero(labels)
+    if len(ones) == 0:
         return 0
-    negatives = np.flatnonzero(~labels)
-    take = min(len(negatives), RESTAB_FRAMES - len(positives))
-    negatives = negatives[np.round(np.linspace(0, len(negatives) - 1, take)).astype(int)] if take else negatives[:0]
-    for k in np.union1d(positives, negatives):
+    third = RESTAB_FRAMES // 3
+    ones = ones[: RESTAB_FRAMES - 2 * third]
+    zeros = np.flatnonzero(~labels)
+    boundary = zeros[zeros < ones[0]][-third:]
+    rest = np.setdiff1d(zeros, boundary)
+    take = min(len(rest), RESTAB_FRAMES - len(ones) - len(boundary))
+    spread = rest[np.round(np.linspace(0, len(rest) - 1, take)).astype(int)] if take else rest[:0]
+    for k in np.union1d(np.union1d(ones, boundary), spread):
         obs = frames[k][1]
         writer.add_step({c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k))
     writer.end_episode(seed)
