@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -87,17 +84,6 @@ def test_deterministic_for_a_seed():
         assert p1 == p2
         np.testing.assert_array_equal(im1, im2)
         np.testing.assert_array_equal(q1, q2)
-
-
-def test_gymnasium_check_env_passes_without_warnings():
-    from gymnasium.utils.env_checker import check_env
-
-    env = gym.make("buds:buds/CutVegetable-v0", width=32, height=24).unwrapped
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    env.close()
-    assert not caught, [str(w.message) for w in caught]
 
 
 def test_variants_differ_in_dynamics_and_appearance():

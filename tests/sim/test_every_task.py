@@ -1,9 +1,14 @@
 """Smoke test over every registered task: it builds, resets, steps, and keeps the oracle contract."""
 
+import warnings
+
+import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
 from buds.sim.env import BudsEnv
+from buds.sim.registration import ENV_IDS
 from buds.sim.task import ORACLE_KEYS, task_names
 
 TASKS = [t for t in task_names() if not t.startswith("test_") and t != "workcell"]
@@ -30,3 +35,13 @@ def test_task_steps_and_keeps_the_oracle_contract(name):
         obs, reward, terminated, truncated, info = env.step(np.zeros(14, np.float32))
     assert 0.0 <= info["progress"] <= 1.0 and np.isfinite(reward)
     env.close()
+
+
+@pytest.mark.parametrize("env_id", sorted(i for i, t in ENV_IDS.items() if t in TASKS))
+def test_gymnasium_check_env_passes_without_warnings(env_id):
+    env = gym.make(f"buds:{env_id}", width=32, height=24).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert not caught, [str(w.message) for w in caught]

@@ -1,11 +1,7 @@
 """Jacket Zip: the slider zips only while the cloth next to it is pinned; a far pin stretches the tape and jams."""
 
-import warnings
-
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import buds  # noqa: F401  (registers the environments)
 from buds.sim.env import BudsEnv
@@ -87,15 +83,6 @@ def test_without_a_good_pin_it_fails(condition, seed):
 @pytest.mark.slow
 def test_one_pin_at_the_hem_jams_part_way():
     assert _episode("no_restab", 0).progress <= 0.60
-
-
-def test_check_env_passes_without_warnings():
-    env = gym.make("buds:buds/JacketZip-v0").unwrapped
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    env.close()
-    assert not caught, [str(w.message) for w in caught]
 
 
 def test_same_seed_same_rollout():

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -106,19 +103,6 @@ def test_deterministic_for_a_seed():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     for a, b in zip(runs[0][2], runs[1][2], strict=True):
         np.testing.assert_array_equal(a, b)
-
-
-def test_gymnasium_check_env_without_warnings():
-    from gymnasium.utils.env_checker import check_env
-
-    import buds  # noqa: F401  (registers the ids)
-
-    env = gym.make("buds:buds/MarkerCap-v0", depth=False).unwrapped
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    env.close()
-    assert not caught, [str(w.message) for w in caught]
 
 
 def test_grasps_from_seen_surfaces_close_at_the_oracle_height():

@@ -1,11 +1,7 @@
 """Pepper Grinder: the stabilizer must carry the grinder over each plate in order; grinding follows the hinge."""
 
-import warnings
-
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import buds  # noqa: F401  (registers the environments)
 from buds.sim.env import BudsEnv
@@ -182,15 +178,6 @@ def test_same_seed_same_rollout():
         env.close()
     for a, b in zip(*runs, strict=True):
         np.testing.assert_array_equal(a, b)
-
-
-def test_check_env_passes_without_warnings():
-    env = gym.make("buds:buds/PepperGrinder-v0").unwrapped
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    env.close()
-    assert not caught, [str(w.message) for w in caught]
 
 
 def test_variants_differ_in_dynamics_and_look():

@@ -228,9 +228,7 @@ def run(config: CollectConfig) -> dict:
             if config.kind in ("keypoint", "grasp"):
                 made += _write_snapshots(config, env, writer, snapshots, seed - 1, made)
             else:
-                made += _write(
-                    config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made
-                )
+                made += _write(config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made)
             bar.n = min(made, config.count)
             bar.refresh()
     finally:
