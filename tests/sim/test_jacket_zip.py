@@ -162,3 +162,39 @@ def test_progress_bounded_and_nothing_teleports():
 def test_unknown_start_lists_the_valid_ones():
     with pytest.raises(Exception, match="occluded"):
         JacketZip(start="folded")
+
+
+@pytest.mark.slow
+def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
+    """Mid-zip the actor's forearm covers the next pin point from the overhead camera: depth there is the arm's.
+    The robot moves such a point along the camera ray to the cloth; points on the cloth pass unchanged."""
+    from buds.runtime.sim_robot import SimRobot
+
+    env = BudsEnv("jacket_zip", cameras=(), width=160, height=120)
+    obs, _ = env.reset(seed=10000)
+    roles = Roles(env)
+    seen = []
+
+    def listen(phase):
+        if phase == "stabilize" and len(seen) < 3:
+            cam, oracle = env.camera("overhead"), env.task.oracle(env)
+            _, depth = env.render_camera("overhead", depth=True)
+            u, v = (int(x) for x in oracle["stabilize_point_px"])
+            seen.append((cam.deproject(np.array([[u + 0.5, v + 0.5]]), depth[v, u : u + 1])[0], oracle))
+
+    roles.phase_listeners.append(listen)
+    run_scripted_episode(
+        env, "oracle", env.task.make_actor_expert(np.random.default_rng(1)), roles=roles, max_steps=120
+    )
+    robot = SimRobot(env, obs)
+    (clean, first), *restabs = seen
+    assert restabs, "the episode restabilized"
+    for point, oracle in restabs:
+        assert point[2] > 0.1  # the depth image saw the arm, far above the cloth
+        fixed = robot._seen_point(point, "stabilizer")
+        assert np.linalg.norm(fixed[:2] - oracle["stabilize_point_world"][:2]) < 0.006  # from 1-4 cm
+    np.testing.assert_array_equal(robot._seen_point(clean, "stabilizer"), clean)  # the first, clear view
+    target = np.asarray(first["stabilize_point_world"], float)
+    np.testing.assert_array_equal(robot._seen_point(target, "stabilizer"), target)  # oracle points pass
+    grasp = np.asarray(first["actor_grasp_world"], float)
+    np.testing.assert_allclose(env.task.grasp_point_from_surface(grasp, "actor"), grasp, atol=1e-3)

@@ -20,6 +20,7 @@ from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
+OCCLUDED_ABOVE_M = 0.05  # a deprojected keypoint this far above its flat object's surface saw an arm in front of it
 
 
 def _result(r: MoveResult, **info: Any) -> MotionResult:
@@ -61,8 +62,18 @@ class SimRobot:
         return self.env.tcp_pose(self.roles.stabilizer)[0]
 
     # --- stabilizer -----------------------------------------------------------------------------------
+    def _seen_point(self, point: np.ndarray, role: str) -> np.ndarray:
+        """A keypoint deprojected onto an arm in front of a flat object (more than ``OCCLUDED_ABOVE_M`` above the
+        task's :meth:`~buds.sim.task.Task.seen_surface_z`) is moved along the keypoint camera's ray down to the
+        object's surface. Points on the surface (oracle points included) are returned unchanged."""
+        z = self.env.task.seen_surface_z(role)
+        if z is None or point[2] - z <= OCCLUDED_ABOVE_M:
+            return point
+        origin = self.env.camera(self.env.task.keypoint_camera).T_world_cam[:3, 3]
+        return origin + (z - origin[2]) / (point[2] - origin[2]) * (point - origin)
+
     def hold(self, point_world: np.ndarray) -> MotionResult:
-        point = np.asarray(point_world, float)
+        point = self._seen_point(np.asarray(point_world, float), "stabilizer")
         in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
         if not self.env.task.stabilizer_carries:
             point = self.env.task.grasp_point_from_surface(point, "stabilizer")
@@ -82,7 +93,8 @@ class SimRobot:
 
     # --- actor ----------------------------------------------------------------------------------------
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
-        point = self.env.task.grasp_point_from_surface(np.asarray(point_world, float), "actor")
+        point = self._seen_point(np.asarray(point_world, float), "actor")
+        point = self.env.task.grasp_point_from_surface(point, "actor")
         result = _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
         if result.success and not self.actor_grasped():
             # The pads closed on something, but not on what the task needs (cloth instead of the slider).

@@ -179,6 +179,13 @@ class Task(abc.ABC):
             point[2] = max(point[2], MIN_TOPDOWN_GRASP_Z_M)
         return point
 
+    def seen_surface_z(self, role: str) -> float | None:
+        """Height (m) of the surface ``role``'s keypoints lie on, for objects lying flat (``None``: not known).
+
+        A deprojected keypoint far above it saw an arm in front of the object, and the robot moves it along the
+        camera ray down to this height (:meth:`buds.runtime.sim_robot.SimRobot.hold`)."""
+        return None
+
     def park_position(self, arm: str) -> np.ndarray:
         """Where an arm waits when it has no role to play (the ``none`` stabilizer condition)."""
         x = -0.42 if arm == "left" else 0.42

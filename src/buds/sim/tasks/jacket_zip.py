@@ -64,6 +64,7 @@ PIN_INSET_M = 0.012  # ... and this far inside the cloth from the tape
 STARTS = ("clean", "occluded")
 PAD_HALF_HEIGHT_M = 0.012  # the gripper pads extend this far below the TCP
 CLOTH_RADIUS_M = 0.003
+CLOTH_TOP_M = 0.006  # the cloth's top surface above the table (tape vertices at z ≈ 0.003 plus the cloth radius)
 PRESS_GAP_M = 0.004  # pads this close above the cloth press it onto the table
 GRASP_Z_M = 0.003 + TAB_HEIGHT_M  # the actor's TCP height while pulling (tape vertices lie at z ≈ 0.003)
 
@@ -349,12 +350,16 @@ class JacketZip(Task):
         return [self._pin_names[i] for i in near]
 
     def grasp_point_from_surface(self, point_world: np.ndarray, role: str) -> np.ndarray:
-        """A pin presses the cloth: the stabilizer's TCP goes to the pin height above the seen cloth point."""
-        if role != "stabilizer":
-            return super().grasp_point_from_surface(point_world, role)
+        """A pin presses the cloth: the stabilizer's TCP goes to the pin height above the seen cloth point. The
+        actor closes on the pull tab at its pulling height."""
         point = np.asarray(point_world, dtype=float).copy()
-        point[2] = HOLD_HEIGHT_M
+        point[2] = HOLD_HEIGHT_M if role == "stabilizer" else GRASP_Z_M
         return point
+
+    def seen_surface_z(self, role: str) -> float | None:
+        """The cloth lies flat on the table, the tab just above it. Mid-zip, the actor's forearm covers the cloth
+        behind the slider from the overhead camera, and the stabilizer's gripper covers the tab."""
+        return CLOTH_TOP_M if role == "stabilizer" else GRASP_Z_M
 
     # --- oracles -----------------------------------------------------------------------------------------
     def _inset_point(self, env: BudsEnv, edge: np.ndarray, s: float, inward: float) -> np.ndarray:
