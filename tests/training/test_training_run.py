@@ -90,6 +90,40 @@ def test_restab_threshold_is_the_f1_best_and_the_highest_on_ties():
     assert threshold == pytest.approx(0.4) and f1 == pytest.approx(6 / 7)  # (0.2, 0.4] ties; 0.4 is kept
 
 
+def test_restab_fire_threshold_is_the_highest_that_fires_in_every_rollout():
+    from buds.training.restab import fire_threshold
+
+    # Two rollouts: 0s, then 1s; rollout 2's 1s are less sure, and one sure frame alone does not fire.
+    episodes = np.array([1] * 6 + [2] * 6)
+    steps = np.array([0, 1, 2, 3, 4, 5] * 2)
+    labels = np.array([0, 0, 1, 1, 1, 1] * 2)
+    probs = np.array([0.1, 0.5, 0.97, 0.96, 0.95, 0.99, 0.1, 0.6, 0.99, 0.72, 0.71, 0.8])
+    assert fire_threshold(probs, labels, episodes, steps, consecutive=3) == pytest.approx(0.7)
+    assert fire_threshold(probs, labels, episodes, steps, consecutive=1) == pytest.approx(0.975)  # 0.99 in each
+    assert fire_threshold(probs[:6], labels[:6], episodes[:6], steps[:6], 3) == pytest.approx(0.95)
+    gap = steps.copy()
+    gap[[3, 9]] = [7, 7]  # rollout 2's 1s at steps 2, 4, 5, 7: never 3 successive steps, at any threshold
+    assert fire_threshold(probs, labels, episodes, gap, consecutive=3) is None
+    assert fire_threshold(np.zeros(4), np.array([0, 1, 1, 1]), np.ones(4), np.arange(4), 3) is None
+
+
+def test_restab_calibrate_rewrites_the_threshold_and_keeps_the_weights(files, tmp_path):
+    from buds.training.checkpoint import save_checkpoint
+    from buds.training.restab import calibrate
+
+    run(_config("restab", files, tmp_path))
+    stored = json.loads((tmp_path / "metrics.json").read_text())["threshold"]
+    model, config = load_model(tmp_path)
+    weights = {k: v.clone() for k, v in model.state_dict().items() if k != "threshold"}
+    model.threshold.fill_(0.123)  # as if chosen by an older rule
+    save_checkpoint(tmp_path, model, config)
+    assert calibrate(tmp_path)["threshold"] == pytest.approx(stored)  # the same rule on the same weights
+    again, _ = load_model(tmp_path)
+    assert float(again.threshold) == pytest.approx(stored)
+    assert all(torch.equal(v, again.state_dict()[k]) for k, v in weights.items())
+    assert json.loads((tmp_path / "metrics.json").read_text())["threshold"] == pytest.approx(stored)
+
+
 def test_cosine_schedule_decays_to_zero_after_warmup_and_constant_stays():
     from buds.training.loop import learning_rate
 

@@ -99,16 +99,20 @@ class KeypointTrainConfig(ImageTrainConfig):
 
 @dataclass(frozen=True)
 class RestabTrainConfig(ImageTrainConfig):
-    """Restabilizing classifier f^r. ``cameras`` empty = every camera in the file."""
+    """Restabilizing classifier f^r. ``cameras`` empty = every camera in the file. ``consecutive``: the run-time
+    rule the stored threshold is chosen for (f^r fires after this many positive steps in a row, as
+    ``LoopConfig.restab_consecutive``)."""
 
     kind: str = "restab"
     augment_factor: int = 2
     cameras: tuple[str, ...] = ()
     width: float = 1.0  # ResNet width multiplier (quick preset: a thinner ResNet-18)
+    consecutive: int = 3
 
     def __post_init__(self):
         super().__post_init__()
         _check_range(type(self).__name__, "width", self.width, 0.05, 1.0)
+        _check_range(type(self).__name__, "consecutive", self.consecutive, 1)
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,14 @@
 """Train the restabilizing classifier f^r; validation (by episode) gives F1, precision, recall, accuracy.
 
-Each validation also chooses the run-time threshold (the F1-best probability on the validation episodes) and
-stores it in the model's ``threshold`` buffer, so the saved checkpoint carries it.
+Each validation also chooses the run-time threshold (:func:`fire_threshold`: the highest at which f^r still fires
+in every validation rollout) and stores it in the model's ``threshold`` buffer, so the saved checkpoint carries it.
 """
 
 from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -45,6 +49,87 @@ def best_threshold(probs: np.ndarray, labels: np.ndarray) -> tuple[float, float]
     return float(THRESHOLDS[best]), float(scores[best])
 
 
+def _fires(probs: np.ndarray, steps: np.ndarray, threshold: float, consecutive: int) -> bool:
+    """Whether ``consecutive`` successive steps (by step index) have a probability at or above ``threshold``."""
+    order = np.argsort(steps)
+    run, previous = 0, None
+    for step, hit in zip(steps[order], probs[order] >= threshold, strict=True):
+        run = (run + 1 if previous is not None and step == previous + 1 else 1) if hit else 0
+        previous = step
+        if run >= consecutive:
+            return True
+    return False
+
+
+def fire_threshold(
+    probs: np.ndarray, labels: np.ndarray, episodes: np.ndarray, steps: np.ndarray, consecutive: int
+) -> float | None:
+    """The highest threshold of :data:`THRESHOLDS` at which f^r, firing after ``consecutive`` positive steps in a
+    row as the loop does, still fires on the 1-labelled frames of every validation rollout; ``None`` if none does.
+
+    The threshold is as sure as it can be without missing a needed restabilize. That is the right trade: a
+    restabilize a few steps late costs those steps, one a few steps early loses the sub-goal. (Frame-level F1
+    chose thresholds near 0.3 that fired while the first plate was 96 % ground.)
+    """
+    needing = np.unique(episodes[labels == 1])
+    for t in THRESHOLDS[::-1]:
+        if all(
+            _fires(probs[m], steps[m], float(t), consecutive)
+            for m in ((episodes == e) & (labels == 1) for e in needing)
+        ):
+            return float(t)
+    return None
+
+
+def validate(
+    m: RestabClassifier, valid_set: RestabSamples, episodes: np.ndarray, steps: np.ndarray, consecutive: int
+) -> dict:
+    """Validation metrics of ``m``; sets its ``threshold`` buffer (:func:`fire_threshold`, else the F1-best)."""
+    if len(valid_set) == 0:
+        return {}
+    device = next(m.parameters()).device
+    with torch.no_grad():
+        logits = torch.cat(
+            [m(valid_set.images[s : s + 32].to(device).float()).cpu() for s in range(0, len(valid_set), 32)]
+        )
+    labels, probs = valid_set.labels.numpy(), torch.sigmoid(logits).numpy()
+    loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, valid_set.labels).item()
+    f1_threshold, f1_best = best_threshold(probs, labels)
+    threshold = fire_threshold(probs, labels, episodes, steps, consecutive)
+    threshold = f1_threshold if threshold is None else threshold
+    m.threshold.fill_(threshold)  # the run-time threshold travels with the checkpoint
+    at = classification_metrics(probs >= threshold, labels)
+    return {
+        "valid_loss": loss,
+        **classification_metrics((logits > 0).numpy(), labels),
+        "threshold": threshold,
+        "precision_at_threshold": at["precision"],
+        "recall_at_threshold": at["recall"],
+        "f1_best_threshold": f1_threshold,
+        "f1_best": f1_best,
+    }
+
+
+def calibrate(run_dir: str | os.PathLike) -> dict:
+    """Choose a trained f^r's threshold again on its validation rollouts (:func:`validate`) and rewrite it into
+    the run folder's checkpoint and ``metrics.json``, the weights unchanged: for a classifier trained before the
+    threshold rule changed. Returns the new metrics."""
+    from buds.training.checkpoint import save_checkpoint
+    from buds.training.load import load_model
+
+    model, config = load_model(run_dir)
+    rs = read_restab_set(config.data, list(model.config.cameras))
+    is_valid = np.isin(rs.episodes, list(valid_episodes(rs.episodes.tolist(), config.valid_fraction)))
+    images = {c: v[is_valid] for c, v in rs.images.items()}
+    samples = RestabSamples(images, rs.labels[is_valid], model.config.cameras, model.config.image_size)
+    metrics = validate(model, samples, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
+    save_checkpoint(run_dir, model, config)
+    path = Path(run_dir) / "metrics.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    path.write_text(json.dumps({**old, **metrics}, indent=2))
+    return metrics
+
+
 def run(config: RestabTrainConfig) -> TrainResult:
     """Train on the restab set ``config.data``; write the run folder ``config.out``; return the result."""
     rs = read_restab_set(config.data, list(config.cameras) or None)
@@ -76,17 +161,6 @@ def run(config: RestabTrainConfig) -> TrainResult:
         return m.loss(batch["images"], batch["label"])
 
     def evaluate(m: RestabClassifier) -> dict:
-        if len(valid_set) == 0:
-            return {}
-        device = next(m.parameters()).device
-        logits = torch.cat(
-            [m(valid_set.images[s : s + 32].to(device).float()).cpu() for s in range(0, len(valid_set), 32)]
-        )
-        labels = valid_set.labels.numpy()
-        loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, valid_set.labels).item()
-        threshold, f1 = best_threshold(torch.sigmoid(logits).numpy(), labels)
-        m.threshold.fill_(threshold)  # the run-time threshold travels with the checkpoint
-        metrics = classification_metrics((logits > 0).numpy(), labels)
-        return {"valid_loss": loss, **metrics, "threshold": threshold, "f1_at_threshold": f1}
+        return validate(m, valid_set, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
 
     return fit(model, train_set, objective, evaluate, config, prepare)
