@@ -33,8 +33,11 @@ def test_latency_table_lists_buds_rows_only():
          "latency_ms": {"median": 6.0, "p95": 9.0}},
         {"task": "marker_cap", "variant": "train", "start": "", "method": "oracle",
          "latency_ms": {"median": 0.1, "p95": 0.2}},
+        {"task": "jacket_zip", "variant": "easy", "start": "clean", "method": "buds",
+         "latency_ms": {"median": None, "p95": None}},
     ]  # fmt: skip
     lines = latency_table(rows).splitlines()
     assert lines[2] == "| Marker Cap | train | — | buds | 12.3 | 20.0 |"
     assert lines[3].startswith("| Marker Cap | hard | — | buds-40demo |")
-    assert len(lines) == 4  # the oracle's row is not a BUDS decision
+    assert lines[4] == "| Jacket Zip | easy | clean | buds | — | — |"  # every trial ended before acting
+    assert len(lines) == 5  # the oracle's row is not a BUDS decision

@@ -138,14 +138,14 @@ def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> st
 
 
 def latency_table(rows: list[dict]) -> str:
-    """Markdown: BUDS decision latency (median and p95 ms per step) per evaluated BUDS row."""
+    """Markdown: BUDS decision latency (median and p95 ms per step) per evaluated BUDS row ("—": no step ran)."""
     lines = ["| Task | Objects | Start | Method | Median ms | p95 ms |", "|---|---|---|---|---|---|"]
     for r in rows:
-        lat = r["latency_ms"]
-        if r["method"].startswith("buds") and lat["median"] is not None:
+        if r["method"].startswith("buds"):
+            lat = [r["latency_ms"][k] for k in ("median", "p95")]
+            cells = " | ".join("—" if x is None else f"{x:.1f}" for x in lat)
             lines.append(
-                f"| {TASK_TITLES[r['task']]} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | "
-                f"{lat['median']:.1f} | {lat['p95']:.1f} |"
+                f"| {TASK_TITLES[r['task']]} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | {cells} |"
             )
     return "\n".join(lines)
 
