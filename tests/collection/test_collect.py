@@ -83,3 +83,11 @@ def test_grasp_data_of_a_pregrasped_tool_is_refused_at_once(tmp_path):
     with pytest.raises(ConfigError, match="holds its tool from the start"):
         run(CollectConfig(task="cut_vegetable", kind="grasp", out=out, n=3, progress_bar=False))
     assert not out.exists()  # refused before any episode or file
+
+
+def test_restab_rollouts_of_a_continuous_task_delay_each_restabilize_in_turn(tmp_path):
+    out = tmp_path / "restab.hdf5"
+    run(CollectConfig(task="jacket_zip", kind="restab", out=out, n=2, progress_bar=False))
+    rs = read_restab_set(out)
+    first_one = [rs.steps[(rs.episodes == e) & (rs.labels == 1)].min() for e in np.unique(rs.episodes)]
+    assert first_one[1] >= first_one[0] + 10  # rollout 2 delays the 2nd re-pin (20 steps later), not the 1st

@@ -221,7 +221,7 @@ def run(config: CollectConfig) -> dict:
                 roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
             late = None
             if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
-                late = (episodes % max(env.task.num_subtasks - 1, 1), RESTAB_FRAMES // 2)
+                late = (episodes % env.task.restabilizations, RESTAB_FRAMES // 2)
             result = run_scripted_episode(env, "oracle", expert, roles=roles, late_restab=late)
             episodes += 1
             seed += 1

@@ -179,6 +179,12 @@ class Task(abc.ABC):
             point[2] = max(point[2], MIN_TOPDOWN_GRASP_Z_M)
         return point
 
+    @property
+    def restabilizations(self) -> int:
+        """Restabilizes a successful episode makes: one between sub-goals. Restab rollouts delay each in turn, so
+        f^r sees every one of them needed (a continuous task such as Jacket Zip overrides it)."""
+        return max(self.num_subtasks - 1, 1)
+
     def seen_surface_z(self, role: str) -> float | None:
         """Height (m) of the surface ``role``'s keypoints lie on, for objects lying flat (``None``: not known).
 

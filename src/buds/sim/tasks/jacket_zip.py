@@ -356,6 +356,11 @@ class JacketZip(Task):
         point[2] = HOLD_HEIGHT_M if role == "stabilizer" else GRASP_Z_M
         return point
 
+    @property
+    def restabilizations(self) -> int:
+        """The scripted expert re-pins 6 times on the way to the collar (measured on clean and occluded starts)."""
+        return 6
+
     def seen_surface_z(self, role: str) -> float | None:
         """The cloth lies flat on the table, the tab just above it. Mid-zip, the actor's forearm covers the cloth
         behind the slider from the overhead camera, and the stabilizer's gripper covers the tab."""
