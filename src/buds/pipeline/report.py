@@ -114,8 +114,9 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
         ax.plot([i - 0.4, i + 0.4], [paper[0]] * 2, "k--", lw=1, label="paper BUDS" if i == 0 else None)
     ax.set_xticks(np.arange(len(groups)), [_title(t, s) for t, s in groups], fontsize=8)
     ax.set_ylabel("task progress (%)")
-    ax.set_ylim(0, 110)
-    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.set_ylim(0, 125)  # room above the 100 % bars for the legend
+    ax.set_yticks(range(0, 101, 20))
+    ax.legend(fontsize=7, ncol=6, loc="upper center")
     ax.set_title("buds reproduce: success on the training objects (10 trials per bar)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
