@@ -126,9 +126,11 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
 def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> str:
     """Markdown: minutes of collection, training and evaluation per task (summed finished stages), and the total."""
     lines = ["| Task | Collection | Training | Evaluation | Total |", "|---|---|---|---|---|"]
-    total = {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0}
+    from buds.pipeline.reproduce import STAGE_KEYS
+
+    total = dict.fromkeys(STAGE_KEYS, 0.0)
     for task in tasks:
-        t = times.get(task, {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0})
+        t = times.get(task, dict.fromkeys(STAGE_KEYS, 0.0))
         for k in total:
             total[k] += t[k]
         cells = [f"{t[k] / 60:.1f}" for k in total] + [f"{sum(t.values()) / 60:.1f}"]

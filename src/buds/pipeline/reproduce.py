@@ -24,6 +24,7 @@ from buds.pipeline.plan import DEFAULT_TASK, TASKS, Row, datasets_for, models_fo
 from buds.pipeline.subset import write_first_episodes
 
 PRESETS = ("quick", "paper", "tiny")
+STAGE_KEYS = ("collect_s", "train_s", "eval_s")  # :func:`stage_times` per task
 
 
 @dataclass(frozen=True)
@@ -232,7 +233,7 @@ def stage_times(out: Path) -> dict[str, dict[str, float]]:
     times: dict[str, dict[str, float]] = {}
 
     def add(task: str, stage: str, seconds: float) -> None:
-        times.setdefault(task, {"collect_s": 0.0, "train_s": 0.0, "eval_s": 0.0})[stage] += seconds
+        times.setdefault(task, dict.fromkeys(STAGE_KEYS, 0.0))[stage] += seconds
 
     for done in (out / "data").glob("*/*.done"):
         add(done.parent.name, "collect_s", json.loads(done.read_text()).get("wall_s", 0.0))

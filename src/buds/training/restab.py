@@ -110,6 +110,16 @@ def validate(
     }
 
 
+def _split(rs, valid_fraction: float, cameras, image_size) -> tuple[RestabSamples, RestabSamples, np.ndarray]:
+    """(training samples, validation samples, validation mask): validation is whole episodes, evenly spaced."""
+    is_valid = np.isin(rs.episodes, list(valid_episodes(rs.episodes.tolist(), valid_fraction)))
+
+    def subset(mask: np.ndarray) -> RestabSamples:
+        return RestabSamples({c: v[mask] for c, v in rs.images.items()}, rs.labels[mask], cameras, image_size)
+
+    return subset(~is_valid), subset(is_valid), is_valid
+
+
 def calibrate(run_dir: str | os.PathLike) -> dict:
     """Choose a trained f^r's threshold again on its validation rollouts (:func:`validate`) and rewrite it into
     the run folder's checkpoint and ``metrics.json``, the weights unchanged: for a classifier trained before the
@@ -119,10 +129,8 @@ def calibrate(run_dir: str | os.PathLike) -> dict:
 
     model, config = load_model(run_dir)
     rs = read_restab_set(config.data, list(model.config.cameras))
-    is_valid = np.isin(rs.episodes, list(valid_episodes(rs.episodes.tolist(), config.valid_fraction)))
-    images = {c: v[is_valid] for c, v in rs.images.items()}
-    samples = RestabSamples(images, rs.labels[is_valid], model.config.cameras, model.config.image_size)
-    metrics = validate(model, samples, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
+    _, valid_set, is_valid = _split(rs, config.valid_fraction, model.config.cameras, model.config.image_size)
+    metrics = validate(model, valid_set, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
     save_checkpoint(run_dir, model, config)
     path = Path(run_dir) / "metrics.json"
     old = json.loads(path.read_text()) if path.exists() else {}
@@ -136,8 +144,6 @@ def run(config: RestabTrainConfig) -> TrainResult:
     cameras = rs.cameras
     if not cameras:
         raise DatasetError(f"{config.data}: no cameras recorded; pass cameras explicitly")
-    valid = valid_episodes(rs.episodes.tolist(), config.valid_fraction)
-    is_valid = np.isin(rs.episodes, list(valid))
     arch = ClassifierConfig(
         depth=config.depth, cameras=cameras, image_size=tuple(config.image_size), width=config.width
     )
@@ -145,10 +151,7 @@ def run(config: RestabTrainConfig) -> TrainResult:
     if config.pretrained:
         model.backbone.load_pretrained(config.pretrained)
 
-    def subset(mask: np.ndarray) -> RestabSamples:
-        return RestabSamples({c: v[mask] for c, v in rs.images.items()}, rs.labels[mask], cameras, arch.image_size)
-
-    base, valid_set = subset(~is_valid), subset(is_valid)
+    base, valid_set, is_valid = _split(rs, config.valid_fraction, cameras, arch.image_size)
     train_set = Repeat(base, max(1, config.augment_factor) * len(base))
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
