@@ -42,3 +42,15 @@ class CheckpointError(BudsError):
 
 class SafetyError(BudsError):
     """A robot command refused before it reached an actuator (non-finite, outside the workspace, too large)."""
+
+
+class TrainingError(BudsError):
+    """Training that cannot go on (a non-finite loss or weights); nothing is marked as finished."""
+
+
+class LockError(BudsError):
+    """Another process writes the same file or output folder; the message names it (pid, host, command)."""
+
+
+class EvaluationError(BudsError):
+    """An evaluation that could not finish (e.g. a worker process died); no partial result is written."""

@@ -38,7 +38,7 @@ def _config(kind, files, out, **kw):
 def test_keypoint_run_writes_folder_and_reloads(files, tmp_path):
     result = run(_config("keypoint", files, tmp_path, epochs=2))
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"model.safetensors", "config.json", "metrics.csv", "metrics.json", "optimizer.safetensors"} <= names
+    assert {"model.safetensors", "config.json", "metrics.csv", "metrics.json", "resume.safetensors"} <= names
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert {"median_px_error", "median_world_error_m", "in_region_rate"} <= set(metrics)
     assert len((tmp_path / "metrics.csv").read_text().splitlines()) == 3

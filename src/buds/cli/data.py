@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from buds.cli.options import count, folder, nonnegative
+
 NAME = "data"
 HELP = "check or look at a dataset file"
 
@@ -15,9 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     validate.add_argument("file")
     view = sub.add_parser("view", help="write contact sheets (keypoints drawn) and an episode video")
     view.add_argument("file")
-    view.add_argument("--out", required=True, help="folder for the images and video")
-    view.add_argument("--episode", type=int, default=0, help="which episode to render (episode files)")
-    view.add_argument("--max-images", type=int, default=64)
+    view.add_argument("--out", required=True, type=folder, help="folder for the images and video")
+    view.add_argument("--episode", type=nonnegative, default=0, help="which episode to render (episode files)")
+    view.add_argument("--max-images", type=count, default=64)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -7,6 +7,7 @@ import json
 import logging
 from pathlib import Path
 
+from buds.cli.options import count, image_side, new_file, nonnegative, workers
 from buds.evaluation.methods import METHODS
 
 NAME = "eval"
@@ -19,13 +20,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--models", default="", help="models folder: MODELS/<task>/<part>/ (not needed for oracle)")
     p.add_argument("--variant", default="train", help="object variant (train, easy, hard, ...)")
     p.add_argument("--start", default="", help="start condition (Jacket Zip: clean, occluded)")
-    p.add_argument("--trials", type=int, default=10)
-    p.add_argument("--workers", type=int, default=1, help="parallel processes")
-    p.add_argument("--seed-offset", type=int, default=0, help="added to the evaluation seeds (100000 + i)")
-    p.add_argument("--max-steps", type=int, default=0, help="step budget per trial (0: the task's)")
-    p.add_argument("--width", type=int, default=160)
-    p.add_argument("--height", type=int, default=120)
-    p.add_argument("--video", default="", help="write an mp4 of the first trial here")
+    p.add_argument("--trials", type=count, default=10)
+    p.add_argument("--workers", type=workers, default=1, help="parallel processes (at most the CPU cores)")
+    p.add_argument("--seed-offset", type=nonnegative, default=0, help="added to the evaluation seeds (100000 + i)")
+    p.add_argument("--max-steps", type=nonnegative, default=0, help="step budget per trial (0: the task's)")
+    p.add_argument("--width", type=image_side, default=160)
+    p.add_argument("--height", type=image_side, default=120)
+    p.add_argument("--video", type=new_file, default="", help="write an mp4 of the first trial here")
     p.add_argument("--video-camera", default="side")
     p.add_argument(
         "--restab-threshold",
@@ -34,10 +35,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="f^r's decision threshold (default: the one stored in the restab checkpoint, chosen on validation)",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--out", default="", help="also write the JSON result to this file")
+    p.add_argument("--out", type=new_file, default="", help="also write the JSON result to this file")
 
 
 def main(args: argparse.Namespace) -> int:
+    from buds.data.atomic import atomic_write_text
     from buds.evaluation.evaluate import EvalConfig, run
 
     logging.basicConfig(level=logging.ERROR)
@@ -53,7 +55,7 @@ def main(args: argparse.Namespace) -> int:
         max_steps=args.max_steps,
         width=args.width,
         height=args.height,
-        video=args.video,
+        video=str(args.video or ""),
         video_camera=args.video_camera,
         restab_threshold=args.restab_threshold,
     )
@@ -61,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
     text = json.dumps(result, indent=2)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(text + "\n")
+        atomic_write_text(Path(args.out), text + "\n")
     if args.json:
         print(text)
     else:

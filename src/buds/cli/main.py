@@ -1,7 +1,8 @@
 """The one ``buds`` command: each subcommand lives in its own module of :mod:`buds.cli`.
 
 A command module defines ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``main(args) -> int``; the module
-parses arguments and calls a pure ``run(config)`` function of the library that tests call directly.
+parses arguments and calls a pure ``run(config)`` function of the library that tests call directly. Every error
+ends as one line on stderr (:mod:`buds.cli.errors`); ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import importlib
 import os
 import sys
 
-from buds.errors import BudsError
+from buds.cli.errors import describe
 
 # Order is the order shown in --help.
 COMMANDS = (
@@ -26,8 +27,16 @@ COMMANDS = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``buds collect: error: ...``), exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="buds", description="BUDS: stabilize to act, in simulation and on robots.")
+    parser = Parser(prog="buds", description="BUDS: stabilize to act, in simulation and on robots.")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module_name in COMMANDS:
         try:
@@ -38,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         command = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
         module.add_arguments(command)
+        command.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help="show the full traceback of an error"
+        )
         command.set_defaults(_main=module.main)
     return parser
 
@@ -47,12 +59,15 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args._main(args) or 0)
-    except BudsError as exc:
-        print(f"buds {args.command}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(f"buds {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # the one error path: reported in one line, re-raised under --debug
+        if args.debug:
+            raise
+        message, status = describe(exc)
+        print(f"buds {args.command}: error: {message}", file=sys.stderr)
+        return status
 
 
 if __name__ == "__main__":

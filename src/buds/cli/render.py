@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from buds.cli.options import folder, image_size, nonnegative
 
 NAME = "render"
 HELP = "render every camera (RGB PNG, depth .npy + PNG, cameras.json) of a task's seeded scene"
@@ -15,16 +16,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--variant", default="train", help="object variant")
     p.add_argument("--start", default=None, help="start condition (jacket_zip: clean|occluded)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--size", default="160x120", help="WIDTHxHEIGHT (the paper's is 640x480)")
+    p.add_argument("--seed", type=nonnegative, default=0)
+    p.add_argument("--size", type=image_size, default=(160, 120), help="WIDTHxHEIGHT (the paper's is 640x480)")
     p.add_argument("--cameras", default="overhead,side,wrist", help="comma-separated camera names")
-    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument("--out", required=True, type=folder, help="output folder")
 
 
 def main(args: argparse.Namespace) -> int:
-    from buds.sim.snapshot import RenderConfig, parse_size, run
+    from buds.sim.snapshot import RenderConfig, run
 
-    width, height = parse_size(args.size)
+    width, height = args.size
     cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
     run(
         RenderConfig(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from buds.cli.options import count, folder, nonnegative
 from buds.training.config import KINDS, PRESETS
 
 NAME = "train"
@@ -14,11 +15,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("kind", choices=KINDS, help="what to train")
     parser.add_argument("--data", required=True, help="dataset file (HDF5)")
     parser.add_argument("--preset", choices=PRESETS, default="quick", help="hyperparameters (default: quick)")
-    parser.add_argument("--out", required=True, help="run folder for checkpoint, config and metrics")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True, type=folder, help="run folder for checkpoint, config and metrics")
+    parser.add_argument("--seed", type=nonnegative, default=0)
     parser.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
-    parser.add_argument("--epochs", type=int, help="override the preset's number of epochs")
-    parser.add_argument("--batch-size", type=int, help="override the preset's batch size")
+    parser.add_argument("--epochs", type=count, help="override the preset's number of epochs")
+    parser.add_argument("--batch-size", type=count, help="override the preset's batch size")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     parser.add_argument("--pretrained", default="", help="torchvision ResNet weights file for the backbone")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
@@ -29,7 +30,7 @@ def main(args: argparse.Namespace) -> int:
 
     overrides = dict(
         data=args.data,
-        out=args.out,
+        out=str(args.out),
         seed=args.seed,
         resume=args.resume,
         device=args.device,

@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append
+from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
 
@@ -200,6 +200,8 @@ def read_episodes(
             if name not in data:
                 raise DatasetError(f"{path}: no group data/{name}")
             g = data[name]
+            if keys.OBS not in g:
+                raise DatasetError(f"{path}: data/{name}/obs: missing (incomplete file?); run `buds data validate`")
             wanted = list(g[keys.OBS]) if obs_keys is None else obs_keys
             missing = [k for k in wanted if k not in g[keys.OBS]]
             if missing:
@@ -207,10 +209,10 @@ def read_episodes(
             episodes.append(
                 Episode(
                     name=name,
-                    obs={k: g[keys.OBS][k][()] for k in wanted},
-                    actions=g[keys.ACTIONS][()],
-                    rewards=g[keys.REWARDS][()],
-                    dones=g[keys.DONES][()],
+                    obs={k: read_array(path, g[keys.OBS], k) for k in wanted},
+                    actions=read_array(path, g, keys.ACTIONS),
+                    rewards=read_array(path, g, keys.REWARDS),
+                    dones=read_array(path, g, keys.DONES),
                     attrs=dict(g.attrs),
                 )
             )

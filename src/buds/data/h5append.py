@@ -75,6 +75,17 @@ def append_group(
         f.flush()
 
 
+def read_array(path: str | os.PathLike, group: h5py.Group, name: str):
+    """``group[name][()]``, or a :class:`DatasetError` saying ``file: location: problem``."""
+    where = f"{group.name.lstrip('/')}/{name}"
+    if name not in group:
+        raise DatasetError(f"{path}: {where}: missing (incomplete or damaged file?); run `buds data validate {path}`")
+    try:
+        return group[name][()]
+    except (OSError, RuntimeError, KeyError) as exc:
+        raise DatasetError(f"{path}: {where}: unreadable (truncated?): {exc}") from exc
+
+
 def dumps_meta(meta: dict) -> str:
     """JSON text of a metadata dict, with a clear error if it is not JSON-serialisable."""
     try:

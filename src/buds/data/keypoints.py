@@ -21,7 +21,7 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append
+from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
 from buds.errors import DatasetError
 
 OPTIONAL_FIELDS = {
@@ -146,16 +146,18 @@ def read_keypoint_set(path: str | os.PathLike) -> KeypointSet:
         if not names:
             raise DatasetError(f"{path}: keypoint set has no samples")
         groups = [data[n] for n in names]
-        shapes = {g[keys.IMAGE].shape for g in groups}
+        images = [read_array(path, g, keys.IMAGE) for g in groups]
+        points = [read_array(path, g, keys.KEYPOINT) for g in groups]
+        shapes = {im.shape for im in images}
         if len(shapes) > 1:
             raise DatasetError(f"{path}: images have different shapes {sorted(shapes)}; write one size per file")
         optional = {
-            name: np.stack([g[name][()] for g in groups]) if all(name in g for g in groups) else None
+            name: np.stack([read_array(path, g, name) for g in groups]) if all(name in g for g in groups) else None
             for name in OPTIONAL_FIELDS
         }
         return KeypointSet(
-            images=np.stack([g[keys.IMAGE][()] for g in groups]),
-            keypoints=np.stack([g[keys.KEYPOINT][()] for g in groups]).astype(np.float32),
+            images=np.stack(images),
+            keypoints=np.stack(points).astype(np.float32),
             cameras=[str(g.attrs.get(keys.CAMERA, "")) for g in groups],
             tasks=[str(g.attrs.get(keys.TASK, "")) for g in groups],
             episodes=np.array([int(g.attrs.get(keys.EPISODE, i)) for i, g in enumerate(groups)]),

@@ -17,7 +17,7 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append
+from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
 from buds.errors import DatasetError
 
 
@@ -122,9 +122,9 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
             for cam in cameras:
                 if keys.image_key(cam) not in g:
                     raise DatasetError(f"{path}: data/{name} has no {keys.image_key(cam)}; it has {sorted(g)}")
-                images[cam].append(g[keys.image_key(cam)][()])
-            labels.append(g[keys.LABEL][()])
-            steps.append(g[keys.STEP][()])
+                images[cam].append(read_array(path, g, keys.image_key(cam)))
+            labels.append(read_array(path, g, keys.LABEL))
+            steps.append(read_array(path, g, keys.STEP))
             episodes.append(np.full(len(labels[-1]), int(g.attrs.get(keys.EPISODE, len(episodes)))))
         return RestabSet(
             images={c: np.concatenate(v) for c, v in images.items()},

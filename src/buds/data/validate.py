@@ -14,6 +14,7 @@ import numpy as np
 
 from buds import keys
 from buds.data.h5append import INCOMPLETE_PREFIX
+from buds.errors import DatasetError
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,21 @@ def validate(path: str | os.PathLike) -> list[Problem]:
         except (OSError, RuntimeError, KeyError) as exc:  # damage deep in the file
             checker.add(path, f"unreadable part of the file (truncated?): {exc}")
         return checker.problems
+
+
+def require_valid(path: str | os.PathLike, shown: int = 5) -> None:
+    """Raise unless ``path`` passes :func:`validate`: what training and other readers call before using a file.
+
+    Raises:
+        DatasetError: ``file: location: problem`` for the first ``shown`` problems, and how many there are.
+    """
+    problems = validate(path)
+    if problems:
+        listed = "; ".join(str(p) for p in problems[:shown])
+        more = f" (and {len(problems) - shown} more)" if len(problems) > shown else ""
+        raise DatasetError(
+            f"{os.fspath(path)}: {len(problems)} problem(s): {listed}{more}; see `buds data validate {os.fspath(path)}`"
+        )
 
 
 class _Checker:
@@ -94,6 +110,8 @@ class _Checker:
             self.add(loc, f"dtype {value.dtype}, expected uint8 images")
         if value.ndim != leading + 3 or value.shape[-1] != 3:
             self.add(loc, f"shape {value.shape}, expected {'(T, ' if leading else '('}H, W, 3)")
+        elif min(value.shape[leading : leading + 2]) < 1:
+            self.add(loc, f"empty images of {value.shape[leading + 1]}x{value.shape[leading]} pixels")
 
     def episodes(self, f: h5py.File, data: h5py.Group) -> None:
         env_args = data.attrs.get(keys.ENV_ARGS)

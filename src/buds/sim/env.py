@@ -18,7 +18,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from buds.errors import InvalidActionError, UnknownNameError
+from buds.errors import ConfigError, InvalidActionError, UnknownNameError
 from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET
 from buds.sim import workcell
 from buds.sim.camera import CameraInfo
@@ -41,6 +41,28 @@ SUBSTEPS = int(round(1.0 / (workcell.CONTROL_HZ * workcell.TIMESTEP_S)))  # 50
 _QUAT_DOWN = matrix_to_quat(workcell.R_DOWN)  # observed quaternions keep this one's sign (no flips at w = 0)
 WAYPOINTS = 5  # IK waypoints along each control step's linear path
 _ACTION_HIGH = np.array([0.05] * 3 + [0.3] * 3 + [1.0], dtype=np.float32)
+# Camera image sides (px). MuJoCo's offscreen framebuffer is limited by the GL driver (Mesa's EGL refuses sides
+# above 8192 with "Offscreen framebuffer is not complete"); 4096 leaves room on every driver and far exceeds the
+# paper's 640x480. Below 16 px no model input is left.
+MIN_IMAGE_SIDE, MAX_IMAGE_SIDE = 16, 4096
+
+
+def check_image_size(width, height) -> tuple[int, int]:
+    """``(width, height)`` as ints if both are whole numbers in ``[MIN_IMAGE_SIDE, MAX_IMAGE_SIDE]``.
+
+    Raises:
+        ConfigError: naming the bad side and the allowed range.
+    """
+    out = []
+    for name, value in (("width", width), ("height", height)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ConfigError(f"image {name}={value!r} must be a whole number of pixels")
+        if not MIN_IMAGE_SIDE <= value <= MAX_IMAGE_SIDE:
+            raise ConfigError(
+                f"image {name}={value} px outside what the renderer supports: {MIN_IMAGE_SIDE}..{MAX_IMAGE_SIDE}"
+            )
+        out.append(int(value))
+    return out[0], out[1]
 
 
 class BudsEnv(gym.Env):
@@ -75,7 +97,8 @@ class BudsEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise gym.error.Error(f"render_mode {render_mode!r} not supported; use None or 'rgb_array'")
         self.render_mode = render_mode
-        self.width, self.height, self.use_depth = int(width), int(height), bool(depth)
+        self.width, self.height = check_image_size(width, height)
+        self.use_depth = bool(depth)
         task_xml = self.task.xml()
         self.model = mujoco.MjModel.from_xml_string(workcell.build_xml(task_xml))
         self.data = mujoco.MjData(self.model)
@@ -115,6 +138,8 @@ class BudsEnv(gym.Env):
 
     # --- gymnasium API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self._closed:
+            raise InvalidActionError("reset() after close(): this environment is closed; make a new one")
         super().reset(seed=seed)
         mujoco.mj_resetData(self.model, self.data)
         self.grasp.reset(self.data)
@@ -133,6 +158,8 @@ class BudsEnv(gym.Env):
         return self._observation(), self._info({})
 
     def step(self, action):
+        if self._closed:
+            raise InvalidActionError("step() after close(): this environment is closed; make a new one")
         action = self._validate_action(action)
         reports = {}
         clipped_box = bool(np.any(np.abs(action) > np.tile(_ACTION_HIGH, 2) + 1e-6))
@@ -204,6 +231,8 @@ class BudsEnv(gym.Env):
 
     # --- internals -----------------------------------------------------------------------------------------
     def _validate_action(self, action) -> np.ndarray:
+        if np.iscomplexobj(action):
+            raise InvalidActionError("action is complex; it must be real (14,), nothing was executed")
         try:
             arr = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as exc:

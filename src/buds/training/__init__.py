@@ -14,7 +14,15 @@ from buds.training.loop import TrainResult
 
 
 def run(config: TrainConfig) -> TrainResult:
-    """Train the kind named by ``config.kind`` (dispatches to the kind's own ``run``)."""
+    """Train the kind named by ``config.kind`` (dispatches to the kind's own ``run``).
+
+    Raises:
+        DatasetError: ``config.data`` has problems ``buds data validate`` reports; nothing is trained.
+        TrainingError: the loss became NaN or inf; the run folder is not marked finished.
+    """
+    from buds.data.validate import require_valid
+
+    require_valid(config.data)
     if config.kind in ("keypoint", "grasp"):
         from buds.training.keypoint import run as run_kind
     elif config.kind == "restab":

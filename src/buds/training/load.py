@@ -31,15 +31,16 @@ def load_model(out: str | os.PathLike, device: str = "cpu") -> tuple[nn.Module, 
         CheckpointError: files missing, an unknown model class, or weights that do not match the config.
     """
     meta = read_config(out)
-    name = meta.get("model_class")
+    name = meta["model_class"]
     if name not in MODEL_CLASSES:
         raise CheckpointError(f"{out}: model_class {name!r} unknown; expected one of {sorted(MODEL_CLASSES)}")
     model_cls, arch_cls = MODEL_CLASSES[name]
+    # A hand-edited config.json can hold any JSON: every way building from it fails is a CheckpointError.
     try:
         arch = arch_cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["model"].items()})
         train_config = config_from_json(meta["train"])
-    except (TypeError, KeyError, ConfigError) as exc:
-        raise CheckpointError(f"{out}: config.json does not describe a {name} ({exc})") from exc
-    model = model_cls(arch)
-    load_weights(out, model)
+        model = model_cls(arch)
+    except (TypeError, KeyError, ValueError, AttributeError, RuntimeError, ConfigError) as exc:
+        raise CheckpointError(f"{out}: config.json does not describe a {name} ({type(exc).__name__}: {exc})") from exc
+    load_weights(out, model, meta)
     return model.to(torch.device(device)).eval(), train_config

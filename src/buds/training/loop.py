@@ -3,14 +3,18 @@
 A training kind supplies the model, its training set, a ``objective(model, batch) -> loss`` and an
 ``evaluate(model) -> metrics`` on the validation split; this loop does the rest: seeding, DDP, Adam, the LR
 schedule, tqdm, ``metrics.csv``/``metrics.json`` and checkpoints (``--resume`` continues from them).
+
+``metrics.json`` is the run's "finished" marker (``buds reproduce`` skips a model that has one): it is removed when
+training starts and written, by write-then-rename, only when every epoch finished with a finite loss. A NaN or inf
+loss stops training with a :class:`~buds.errors.TrainingError` and no marker.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +25,8 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
+from buds.data.atomic import atomic_write_text
+from buds.errors import TrainingError
 from buds.training import checkpoint
 from buds.training.config import TrainConfig
 from buds.training.distributed import (
@@ -99,15 +105,15 @@ def fit(
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
-    start_epoch, step = 0, 0
-    if config.resume and (out / checkpoint.TRAIN_STATE_FILE).exists():
-        checkpoint.load_weights(out, model)
-        state = checkpoint.load_train_state(out, optimizer)
-        start_epoch, step = state["epoch"], state["step"]
+    start_epoch, step, rows = 0, 0, []
+    if config.resume and (out / checkpoint.RESUME_FILE).exists():
+        state = checkpoint.load_resume_state(out, model, optimizer)
+        start_epoch, step, rows = state["epoch"], state["step"], state.get("rows", [])
     elif config.resume:
         print(f"buds train: nothing to resume in {out}; starting from scratch")
-    if info.is_main and start_epoch == 0:
-        (out / "metrics.csv").unlink(missing_ok=True)
+    if info.is_main and start_epoch < config.epochs:
+        (out / "metrics.json").unlink(missing_ok=True)  # not finished until every epoch is
+    barrier(info)
 
     objective_module = Objective(model, objective)
     if info.enabled:
@@ -143,8 +149,14 @@ def fit(
             loss = objective_module(prepare(batch, device, aug))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            if config.grad_clip:
-                nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+            # DDP averages gradients over ranks, so a non-finite gradient is seen by every rank at the same step.
+            grad_norm = nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip or math.inf)
+            if not (math.isfinite(loss.item()) and math.isfinite(float(grad_norm))):
+                raise TrainingError(
+                    f"{out}: {config.kind} training stopped at epoch {epoch + 1}, step {step + 1}: the loss is "
+                    f"{loss.item()} (gradient norm {float(grad_norm)}); check the data with `buds data validate "
+                    f"{config.data}` or lower the learning rate ({config.lr}). The run is not marked finished."
+                )
             optimizer.step()
             step += 1
             losses.append(loss.item())
@@ -156,33 +168,33 @@ def fit(
             with torch.no_grad():
                 metrics = evaluate(model)
             row = {"epoch": epoch + 1, "step": step, "lr": lr, "train_loss": train_loss, **metrics}
-            _append_csv(out / "metrics.csv", row)
+            rows.append(row)
             print(
                 f"{config.kind} epoch {epoch + 1}/{config.epochs}: "
                 + ", ".join(
                     f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"
                 )
             )
+            # The resume state first: a kill after it redoes nothing; a kill before it redoes this epoch.
+            checkpoint.save_resume_state(out, model, optimizer, {"epoch": epoch + 1, "step": step, "rows": rows})
             checkpoint.save_checkpoint(out, model, config)
-            checkpoint.save_train_state(out, optimizer, {"epoch": epoch + 1, "step": step})
+            atomic_write_text(out / "metrics.csv", _csv(rows))
         # Rank 0's buffers to every rank: BatchNorm statistics, and what its evaluation set (f^r's threshold).
         broadcast_buffers(model, info)
         barrier(info)
 
     if info.is_main:
-        if not metrics:  # resumed a finished run: report the stored metrics
-            metrics = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        if not metrics and rows:  # resumed a finished run: report its last metrics
+            metrics = {k: v for k, v in rows[-1].items() if k not in ("epoch", "step", "lr", "train_loss")}
+        atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     model.eval()
     return TrainResult(metrics=metrics, model=model, out=out)
 
 
-def _append_csv(path: Path, row: dict) -> None:
-    new = not path.exists()
-    with open(path, "a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(row))
-        if new:
-            writer.writeheader()
-        writer.writerow(row)
-        f.flush()
-        os.fsync(f.fileno())
+def _csv(rows: list[dict]) -> str:
+    """``metrics.csv``: one row per finished epoch (the columns of the first row)."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]) if rows else [], extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    return text.getvalue()
