@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from buds.cli.options import count, image_size, new_file, nonnegative
 
 NAME = "collect"
 HELP = "record a dataset in simulation (acting, keypoint, grasp, restab, stabilizer or bimanual)"
@@ -14,12 +15,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--task", required=True)
     p.add_argument("--kind", required=True, choices=KINDS)
-    p.add_argument("--n", type=int, default=None, help=f"items to record (default: the paper's: {DEFAULT_N})")
-    p.add_argument("--out", required=True, type=Path, help="HDF5 file (appended to if it exists)")
+    p.add_argument("--n", type=count, default=None, help=f"items to record (default: the paper's: {DEFAULT_N})")
+    p.add_argument("--out", required=True, type=new_file, help="HDF5 file")
+    existing = p.add_mutually_exclusive_group()
+    existing.add_argument(
+        "--resume", action="store_true", help="--out exists: add to it from the next unused seed, up to --n items"
+    )
+    existing.add_argument("--overwrite", action="store_true", help="--out exists: replace it")
     p.add_argument("--variant", default="train")
     p.add_argument("--start", default=None, help="start condition (jacket_zip: clean|occluded)")
-    p.add_argument("--seed", type=int, default=None, help="first seed (default: the kind's block in buds.seeds)")
-    p.add_argument("--size", default="160x120", help="WIDTHxHEIGHT")
+    p.add_argument("--seed", type=nonnegative, default=None, help="first seed (default: the kind's block in buds.seeds)")
+    p.add_argument("--size", type=image_size, default=(160, 120), help="WIDTHxHEIGHT")
     p.add_argument(
         "--noise",
         type=float,
@@ -30,9 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from buds.collection import CollectConfig, run
-    from buds.sim.snapshot import parse_size
 
-    width, height = parse_size(args.size)
+    width, height = args.size
     summary = run(
         CollectConfig(
             task=args.task,
@@ -45,7 +50,12 @@ def main(args: argparse.Namespace) -> int:
             width=width,
             height=height,
             noise=args.noise,
+            resume=args.resume,
+            overwrite=args.overwrite,
         )
     )
-    print(f"wrote {summary['items']} {args.kind} items from {summary['episodes']} episodes to {summary['out']}")
+    print(
+        f"wrote {summary['new_items']} {args.kind} items to {summary['out']} "
+        f"({summary['items']} in all, from {summary['episodes']} episodes)"
+    )
     return 0

@@ -16,6 +16,7 @@ Only episodes the scripted expert finished (progress ≥ ``min_progress``) give 
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +25,7 @@ import numpy as np
 from buds import keys
 from buds.errors import ConfigError, UnknownNameError
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
-from buds.sim.env import ARMS, BudsEnv
+from buds.sim.env import ARMS, BudsEnv, check_image_size
 from buds.sim.roles import Roles
 from buds.sim.scripted import ActorExpert, run_scripted_episode
 
@@ -39,7 +40,9 @@ class CollectConfig:
     """Args of :func:`run`.
 
     Attributes:
-        task, kind, out: task name, dataset kind (:data:`KINDS`), output HDF5 file (appended to if it exists).
+        task, kind, out: task name, dataset kind (:data:`KINDS`), output HDF5 file.
+        resume: ``out`` exists: add to it, from the next seed it has not used, until it holds ``n`` items.
+        overwrite: ``out`` exists: replace it. Without either, an existing ``out`` is refused.
         n: number of demos / images / rollouts (default: the paper's, :data:`DEFAULT_N`).
         variant, start: object variant and start condition (Jacket Zip).
         seed: first seed (default: the kind's block in :mod:`buds.seeds`).
@@ -62,10 +65,15 @@ class CollectConfig:
     noise: float | None = None
     min_progress: float = 0.95
     progress_bar: bool = True
+    resume: bool = False
+    overwrite: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise UnknownNameError("collection kind", self.kind, KINDS)
+        if self.resume and self.overwrite:
+            raise ConfigError("CollectConfig: resume and overwrite exclude each other; choose one")
+        check_image_size(self.width, self.height)
         if self.n is not None and self.n < 1:
             raise ConfigError(f"CollectConfig.n={self.n} must be ≥ 1")
         if self.seed is not None and not 0 <= self.seed < EVAL_SEED_BASE:
@@ -157,16 +165,36 @@ def _region_mask(env: BudsEnv, camera: str, depth: np.ndarray, kind: str, point_
 
 
 def run(config: CollectConfig) -> dict:
-    """Collect ``config.count`` items into ``config.out``; returns a summary (items, episodes, seeds used)."""
+    """Collect ``config.count`` items into ``config.out``; returns a summary (items, episodes, seeds used).
+
+    Raises:
+        ConfigError: ``out`` exists and neither ``resume`` nor ``overwrite`` is set, or it was collected with other
+            settings than ``config``'s (resume).
+        LockError: another process writes ``out``.
+    """
+    from buds.data.lock import WriterLock
+
+    out = Path(config.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with WriterLock(out):
+        return _collect(config, out)
+
+
+def _collect(config: CollectConfig, out: Path) -> dict:
     from tqdm import tqdm
+
+    if out.exists() and not (config.resume or config.overwrite):
+        raise ConfigError(
+            f"{out} exists; pass --resume to add to it (from the next unused seed, until it holds --n items) or "
+            "--overwrite to replace it"
+        )
 
     from buds.data.episodes import EpisodeWriter
     from buds.data.keypoints import KeypointSetWriter
     from buds.data.restab import RestabSetWriter
     from buds.sim.task import make_task
 
-    task_kwargs = {} if config.start is None else {"start": config.start}
-    probe = make_task(config.task, variant=config.variant, **task_kwargs)
+    probe = make_task(config.task, variant=config.variant, start=config.start)
     if config.kind == "grasp" and probe.actor_pregrasped:
         raise ConfigError(
             f"{config.task}'s actor holds its tool from the start and never grasps: there is no grasp data to "
@@ -179,19 +207,21 @@ def run(config: CollectConfig) -> dict:
         "stabilizer": cameras,
         "bimanual": cameras,
     }.get(config.kind, (probe.keypoint_camera,))
-    # Keypoint images cycle through the task's keypoint-training variants (Jacket Zip: three jackets).
-    variants = (
-        getattr(probe, "keypoint_variants", (config.variant,)) if config.kind == "keypoint" else (config.variant,)
-    )
+    # Keypoint images of the training objects cycle through the task's keypoint-training variants (Jacket Zip:
+    # three jackets); any other variant (a user's explicit --variant easy) is collected as asked.
+    variants = probe.keypoint_variants if config.kind == "keypoint" and config.variant == "train" else (config.variant,)
     # Keypoint and grasp sets need one image per (re)stabilize / pre-grasp: render on demand, not every step.
     obs_cameras = () if config.kind in ("keypoint", "grasp") else record_cameras
     envs = {
-        v: BudsEnv(config.task, variant=v, cameras=obs_cameras, width=config.width, height=config.height, **task_kwargs)
+        v: BudsEnv(
+            config.task, variant=v, cameras=obs_cameras, width=config.width, height=config.height, start=config.start
+        )
         for v in variants
     }
-    out = Path(config.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     meta = _env_meta(next(iter(envs.values())), config)
+    made, seed = _existing(config, out, meta)
+    episodes = max(0, seed - config.first_seed)  # as an uninterrupted run: variants and late restabs cycle by it
+    already = made
     if config.kind in ("acting", "stabilizer", "bimanual"):
         writer = EpisodeWriter(out, meta)
     elif config.kind == "restab":
@@ -199,7 +229,6 @@ def run(config: CollectConfig) -> dict:
     else:
         writer = KeypointSetWriter(out, meta=meta)
     noise = config.noise if config.noise is not None else (probe.demo_noise if config.kind == "acting" else 0.0)
-    made, episodes, seed = 0, 0, config.first_seed
     bar = tqdm(
         total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar
     )
@@ -237,7 +266,47 @@ def run(config: CollectConfig) -> dict:
             env.close()
         if hasattr(writer, "close"):
             writer.close()
-    return {"task": config.task, "kind": config.kind, "items": made, "episodes": episodes, "out": str(out)}
+    return {
+        "task": config.task,
+        "kind": config.kind,
+        "items": made,
+        "new_items": made - already,
+        "episodes": episodes,
+        "out": str(out),
+    }
+
+
+# Per kind: the group prefix of one item and the attribute holding the seed it came from.
+_ITEM = {"keypoint": (keys.SAMPLE_PREFIX, keys.SEED), "grasp": (keys.SAMPLE_PREFIX, keys.SEED)}
+_ITEM["restab"] = (keys.EPISODE_PREFIX, keys.EPISODE)
+_ITEM.update({k: (keys.DEMO_PREFIX, "seed") for k in ("acting", "stabilizer", "bimanual")})
+_SAME = ("task", "kind", "variant", "start", "image_size")  # settings a resumed file must share
+
+
+def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
+    """(items in ``out``, the seed to go on from) after applying ``config``'s resume / overwrite rule."""
+    if not out.exists():
+        return 0, config.first_seed
+    if config.overwrite:
+        out.unlink()
+        return 0, config.first_seed
+    from buds.data.h5append import open_dataset
+
+    prefix, seed_attr = _ITEM[config.kind]
+    with open_dataset(out) as f:
+        items = [g for name, g in f[keys.DATA].items() if name.startswith(prefix)]
+        seeds = [int(g.attrs.get(seed_attr, -1)) for g in items]
+        try:
+            stored = json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
+        except (TypeError, ValueError):
+            stored = {}
+    different = {k: (stored.get(k), meta[k]) for k in _SAME if stored.get(k) != meta[k]}
+    if different:
+        detail = ", ".join(f"{k} {a!r} in the file, {b!r} now" for k, (a, b) in different.items())
+        raise ConfigError(f"{out}: cannot resume, it was collected with other settings ({detail})")
+    if min(seeds, default=0) < 0:
+        raise ConfigError(f"{out}: cannot resume, some items carry no seed (not written by `buds collect`)")
+    return len(items), max(max(seeds, default=config.first_seed - 1) + 1, config.first_seed)
 
 
 def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):
