@@ -41,6 +41,7 @@ DEMO_PREFIX = "demo_"
 FILE_KIND = "buds_kind"  # root attribute: one of FILE_KINDS
 FILE_KINDS = ("episodes", "keypoints", "restab")
 CODE_VERSION = "buds_version"
+VERSIONS = "versions"  # root attribute: JSON of buds.provenance.versions() (commit, mujoco, torch, numpy)
 # Keypoint sets: data/sample_N/{image, keypoint, depth, region, point_world, K, T_world_cam}
 SAMPLE_PREFIX = "sample_"
 IMAGE = "image"

@@ -1,10 +1,29 @@
-"""What ``buds reproduce`` builds per task."""
+"""What ``buds reproduce`` builds per task, derived from the task registry."""
 
-from buds.pipeline.plan import DATASETS, MODELS, TASKS, datasets_for, models_for
+import pytest
+
+from buds.errors import UnknownNameError
+from buds.pipeline.plan import DATASETS, MODELS, benchmark_tasks, datasets_for, models_for, rows_for
 
 
 def test_a_task_whose_actor_never_grasps_gets_no_grasp_data_or_model():
     assert "grasp" not in datasets_for("cut_vegetable") and "grasp" not in models_for("cut_vegetable")
     assert set(models_for("cut_vegetable")) == set(MODELS) - {"grasp"}  # everything else, acting included
-    for task in set(TASKS) - {"cut_vegetable"}:
+    for task in set(benchmark_tasks()) - {"cut_vegetable"}:
         assert datasets_for(task) == DATASETS and models_for(task) == MODELS, task
+
+
+def test_the_benchmark_is_the_papers_four_tasks_in_the_papers_order():
+    assert benchmark_tasks()[:4] == ("pepper_grinder", "jacket_zip", "marker_cap", "cut_vegetable")
+
+
+def test_rows_follow_the_tasks_starts_and_tags():
+    jacket = {(r.method, r.variant, r.start) for r in rows_for("jacket_zip")}
+    assert {("buds", "train", "clean"), ("buds", "train", "occluded"), ("no-restable", "train", "occluded")} <= jacket
+    assert {("buds", "easy", "clean"), ("buds-40demo", "hard", "clean")} <= jacket  # Table 2 on the first start
+    pepper = {(r.method, r.variant, r.start) for r in rows_for("pepper_grinder")}
+    assert ("no-restable", "train", "") not in pepper and all(v == "train" for _, v, _ in pepper)
+    marker = {r.method for r in rows_for("marker_cap")}
+    assert "no-restable" not in marker and "buds-40demo" in marker
+    with pytest.raises(UnknownNameError, match="pepper_grinder"):
+        rows_for("workcell")  # registered, but not a benchmark task

@@ -3,7 +3,7 @@
 import json
 
 from buds.pipeline.report import latency_table, time_table
-from buds.pipeline.reproduce import stage_times
+from buds.pipeline.times import stage_times
 
 
 def test_stage_times_sum_per_task_and_the_table_totals_them(tmp_path):

@@ -66,26 +66,6 @@ def test_cut_switches_off_the_flesh_only_where_the_blade_went_through():
     env.close()
 
 
-def test_deterministic_for_a_seed():
-    runs = []
-    for _ in range(2):
-        env = BudsEnv("cut_vegetable", cameras=("wrist",), depth=False, width=32, height=24)
-        obs, _ = env.reset(seed=5)
-        expert = env.task.make_actor_expert(np.random.default_rng(1), noise=0.1)
-        trace = []
-        for _ in range(25):
-            a = np.zeros(14)
-            a[7:10] = expert.action(env)
-            obs, _, _, _, info = env.step(a)
-            trace.append((info["progress"], obs["wrist_rgb"].copy(), env.data.qpos.copy()))
-        runs.append(trace)
-        env.close()
-    for (p1, im1, q1), (p2, im2, q2) in zip(*runs, strict=True):
-        assert p1 == p2
-        np.testing.assert_array_equal(im1, im2)
-        np.testing.assert_array_equal(q1, q2)
-
-
 def test_variants_differ_in_dynamics_and_appearance():
     specs = [VEGETABLES[v] for v in CutVegetable.variants]
     for field in ("length_m", "mass_kg", "friction", "drag_ns_per_m", "skin_rgba"):

@@ -85,27 +85,6 @@ def test_one_pin_at_the_hem_jams_part_way():
     assert _episode("no_restab", 0).progress <= 0.60
 
 
-def test_same_seed_same_rollout():
-    def rollout():
-        env = BudsEnv("jacket_zip", cameras=("overhead",), depth=False)
-        obs, _ = env.reset(seed=4)
-        frames, prog = [obs["overhead_rgb"]], []
-        rng = np.random.default_rng(0)
-        for _ in range(4):
-            a = rng.uniform(-0.02, 0.02, 14).astype(np.float32)
-            obs, _, _, _, info = env.step(a)
-            frames.append(obs["overhead_rgb"])
-            prog.append(info["progress"])
-        cloth = env.data.xpos[env.task._vert_body].copy()
-        env.close()
-        return frames, prog, cloth
-
-    a, b = rollout(), rollout()
-    assert all(np.array_equal(x, y) for x, y in zip(a[0], b[0], strict=True))
-    assert a[1] == b[1]
-    np.testing.assert_array_equal(a[2], b[2])
-
-
 @pytest.mark.parametrize("variant", list(JACKETS))
 def test_every_variant_builds_and_resets(variant):
     env = _env(variant, start="occluded" if variant == "hard" else "clean")

@@ -88,23 +88,6 @@ def test_variants_differ_in_dynamics_and_look():
         env.close()
 
 
-def test_deterministic_for_a_seed():
-    runs = []
-    for _ in range(2):
-        env = BudsEnv("marker_cap", cameras=("overhead",), depth=False)
-        obs, _ = env.reset(seed=5)
-        expert = env.task.make_actor_expert(np.random.default_rng(3), noise=0.1)
-        frames = [obs["overhead_rgb"].copy()]
-        result = run_scripted_episode(env, "oracle", expert, max_steps=80)
-        frames.append(env._observation()["overhead_rgb"].copy())
-        runs.append((result.progress, env.data.qpos.copy(), frames))
-        env.close()
-    assert runs[0][0] == runs[1][0]
-    np.testing.assert_array_equal(runs[0][1], runs[1][1])
-    for a, b in zip(runs[0][2], runs[1][2], strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_grasps_from_seen_surfaces_close_at_the_oracle_height():
     """Deprojected overhead pixels of the hold and the cap land on round surfaces a few mm low; both grasps still
     close at the task's grasp heights (within 0.5 mm), where the oracle's do."""

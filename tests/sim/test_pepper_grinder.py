@@ -162,24 +162,6 @@ def test_progress_bounded_and_nothing_teleports():
     assert max(progress) <= 1.0 and np.all(np.diff(progress) >= 0)
 
 
-def test_same_seed_same_rollout():
-    runs = []
-    for _ in range(2):
-        env = BudsEnv("pepper_grinder", cameras=("overhead",), depth=False)
-        obs, _ = env.reset(seed=11)
-        roles = Roles(env)
-        roles.hold(env.task.oracle(env)["stabilize_point_world"])
-        trace = [obs["overhead_rgb"].copy()]
-        for _ in range(5):
-            obs, info = roles.act(np.array([0.0, 0.0, 0.3]))
-            trace.append(obs["overhead_rgb"].copy())
-        trace.append(np.array([info["progress"], *env.data.qpos]))
-        runs.append(trace)
-        env.close()
-    for a, b in zip(*runs, strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_variants_differ_in_dynamics_and_look():
     specs = {v: GRINDERS[v] for v in PepperGrinder.variants}
     assert len({(s.twist_friction_nm, s.body_mass, s.body_radius, s.surface_friction) for s in specs.values()}) == 3

@@ -17,6 +17,7 @@ import h5py
 
 from buds import __version__, keys
 from buds.errors import DatasetError
+from buds.provenance import versions
 
 INCOMPLETE_PREFIX = "_incomplete_"
 
@@ -27,6 +28,7 @@ def create_file(path: str | os.PathLike, kind: str, data_attrs: dict | None = No
     with h5py.File(tmp, "w") as f:
         f.attrs[keys.FILE_KIND] = kind
         f.attrs[keys.CODE_VERSION] = __version__
+        f.attrs[keys.VERSIONS] = json.dumps(versions())
         data = f.create_group(keys.DATA)
         data.attrs[keys.TOTAL] = 0
         for name, value in (data_attrs or {}).items():

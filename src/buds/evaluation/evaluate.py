@@ -25,6 +25,7 @@ from buds.evaluation.failures import LABELS, attribute_failure
 from buds.evaluation.methods import METHODS, Method, load_method
 from buds.evaluation.seeds import eval_seeds
 from buds.evaluation.video import RolloutVideo
+from buds.provenance import versions
 from buds.runtime.direct import run_direct
 from buds.runtime.loop import EpisodeLog, StabilizeActLoop
 from buds.runtime.sim_robot import SimRobot
@@ -85,12 +86,7 @@ class EvalConfig:
         Raises:
             UnknownNameError: unknown task, variant or start. ConfigError: the task has no start conditions.
         """
-        if not self.start:
-            return make_task(self.task, variant=self.variant)
-        try:
-            return make_task(self.task, variant=self.variant, start=self.start)
-        except TypeError as exc:
-            raise ConfigError(f"task {self.task!r} takes no start condition (got --start {self.start!r})") from exc
+        return make_task(self.task, variant=self.variant, start=self.start or None)
 
 
 @dataclass
@@ -197,6 +193,7 @@ def summarize(config: EvalConfig, results: list[TrialResult]) -> dict[str, Any]:
         "trials": [r.summary() for r in results],
         "failures": failures,
         "latency_ms": lat,
+        "versions": versions(),
     }
 
 

@@ -5,9 +5,28 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from buds.errors import UnknownNameError
+from buds.sim.task import task_class, task_names
 
-TASKS = ("pepper_grinder", "jacket_zip", "marker_cap", "cut_vegetable")
 DEFAULT_TASK = "marker_cap"
+BENCHMARK = "benchmark"  # the tag of the tasks ``buds reproduce`` runs (:attr:`buds.sim.task.Task.tags`)
+
+
+def benchmark_tasks() -> tuple[str, ...]:
+    """The tasks ``buds reproduce --task all`` runs: every registered task tagged ``benchmark``, in order."""
+    return tuple(task_names(BENCHMARK))
+
+
+def check_task(task: str) -> str:
+    """``task`` if it is a benchmark task; else an error listing the valid ones."""
+    if task not in benchmark_tasks():
+        raise UnknownNameError("task", task, benchmark_tasks())
+    return task
+
+
+def starts_of(task: str) -> tuple[str, ...]:
+    """The start conditions evaluated for ``task``: its own, or ``("",)`` (one row, no start) if it has none."""
+    return task_class(task).starts or ("",)
+
 
 # Dataset name -> (collection kind, n). ``acting`` is the first 20 demos of ``acting_40``.
 DATASETS = {
@@ -30,15 +49,10 @@ MODELS = {
 }
 
 
-def _pregrasped(task: str) -> bool:
-    from buds.sim.task import make_task
-
-    return make_task(task).actor_pregrasped
-
-
 def datasets_for(task: str) -> dict[str, tuple[str, int]]:
     """:data:`DATASETS` of ``task``: no ``grasp`` set when its actor holds its tool from the start (Cut Vegetable)."""
-    return {k: v for k, v in DATASETS.items() if not (k == "grasp" and _pregrasped(task))}
+    pregrasped = task_class(task).actor_pregrasped
+    return {k: v for k, v in DATASETS.items() if not (k == "grasp" and pregrasped)}
 
 
 def models_for(task: str) -> dict[str, tuple[str, str]]:
@@ -62,19 +76,22 @@ class Row:
 
 
 def rows_for(task: str) -> list[Row]:
-    """The paper's Table 1 and Table 2 rows for ``task`` (plus the oracle upper bound and Monolithic)."""
-    if task not in TASKS:
-        raise UnknownNameError("task", task, TASKS)
-    starts = ("clean", "occluded") if task == "jacket_zip" else ("",)
+    """The paper's Table 1 and Table 2 rows for ``task`` (plus the oracle upper bound and Monolithic).
+
+    The task's tags say which: ``no_restable`` adds the No-Restable rows (the paper evaluates it on Jacket Zip and
+    Cut Vegetable), ``ood`` the out-of-distribution rows of Table 2 on the first start condition.
+    """
+    tags = task_class(check_task(task)).tags
+    starts = starts_of(task)
     rows: list[Row] = []
     for start in starts:
         rows.append(Row(task, "oracle", start=start))
         rows.append(Row(task, "buds", start=start))
         rows.append(Row(task, "bc-stabilizer", start=start))
-        if task in ("jacket_zip", "cut_vegetable"):  # the paper evaluates No-Restable only there
+        if "no_restable" in tags:
             rows.append(Row(task, "no-restable", start=start))
     rows.append(Row(task, "monolithic", start=starts[0]))
-    if task != "pepper_grinder":  # Table 2: out-of-distribution objects
+    if "ood" in tags:  # Table 2: out-of-distribution objects
         start = starts[0]
         rows += [
             Row(task, "buds", "easy", start),
@@ -84,24 +101,4 @@ def rows_for(task: str) -> list[Row]:
     return rows
 
 
-# The paper's real-robot figures (success %, ± std), Table 1 and Table 2.
-PAPER_TABLE1 = {
-    ("pepper_grinder", ""): {"bc-stabilizer": (39.9, 21), "no-restable": None, "buds": (100.0, 0)},
-    ("jacket_zip", "clean"): {"bc-stabilizer": (28.2, 24), "no-restable": (58.8, 39), "buds": (72.1, 18)},
-    ("jacket_zip", "occluded"): {"bc-stabilizer": (21.6, 17), "no-restable": (51.1, 37), "buds": (55.7, 37)},
-    ("marker_cap", ""): {"bc-stabilizer": (0.0, 0), "no-restable": None, "buds": (90.1, 16)},
-    ("cut_vegetable", ""): {"bc-stabilizer": (15.0, 17), "no-restable": (46.6, 28), "buds": (66.8, 24)},
-}
-PAPER_TABLE1_FAILURES = {  # w_s, pi^a, f^r, G
-    ("pepper_grinder", ""): (0, 0, 0, 0),
-    ("jacket_zip", "clean"): (0, 3, 3, 1),
-    ("jacket_zip", "occluded"): (1, 2, 1, 2),
-    ("marker_cap", ""): (1, 2, 0, 0),
-    ("cut_vegetable", ""): (2, 4, 0, 3),
-}
-PAPER_TABLE2 = {  # easy, hard, 40-demo hard, failures (w_s, pi^a, f^r, G) over 20 trials
-    "jacket_zip": ((62.3, 40), (28.8, 27), (23.1, 25), (10, 3, 0, 2)),
-    "marker_cap": ((60.0, 14), (53.3, 39), (56.7, 39), (17, 1, 0, 0)),
-    "cut_vegetable": ((85.0, 13), (26.6, 26), (30.0, 33), (4, 6, 0, 6)),
-}
 FAILURE_LABELS = ("stabilize_point", "acting", "restabilize", "grasp")  # the paper's w_s, pi^a, f^r, G

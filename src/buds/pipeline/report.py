@@ -6,14 +6,17 @@ from pathlib import Path
 
 import numpy as np
 
-from buds.pipeline.plan import FAILURE_LABELS, PAPER_TABLE1, PAPER_TABLE1_FAILURES, PAPER_TABLE2, TASKS
+from buds.pipeline.plan import FAILURE_LABELS, benchmark_tasks, starts_of
+from buds.pipeline.times import STAGE_KEYS, stage_times
+from buds.sim.task import PaperFigures, task_class
 
-TASK_TITLES = {
-    "pepper_grinder": "Pepper Grinder",
-    "jacket_zip": "Jacket Zip",
-    "marker_cap": "Marker Cap",
-    "cut_vegetable": "Cut Vegetable",
-}
+
+def _title(task: str, start: str = "") -> str:
+    return task_class(task).title + (f" ({start.capitalize()})" if start else "")
+
+
+def _paper_of(task: str) -> PaperFigures | None:
+    return task_class(task).paper
 
 
 def _find(rows: list[dict], task: str, method: str, variant: str = "train", start: str = "") -> dict | None:
@@ -31,14 +34,14 @@ def _paper(value) -> str:
     return "—" if value is None else f"{value[0]:.1f} ± {value[1]:.0f}"
 
 
+def _counts(counts: tuple[int, ...] | None) -> str:
+    return "—" if counts is None else " / ".join(map(str, counts))
+
+
 def _failures(row: dict | None) -> str:
     if row is None:
         return "—"
     return " / ".join(str(row["failures"].get(label, 0)) for label in FAILURE_LABELS)
-
-
-def _title(task: str, start: str) -> str:
-    return TASK_TITLES[task] + (f" ({start.capitalize()})" if start else "")
 
 
 def table1(rows: list[dict], tasks: tuple[str, ...]) -> str:
@@ -48,20 +51,20 @@ def table1(rows: list[dict], tasks: tuple[str, ...]) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for task in tasks:
-        starts = ("clean", "occluded") if task == "jacket_zip" else ("",)
-        for start in starts:
-            paper = PAPER_TABLE1[(task, start)]
+        figures = _paper_of(task)
+        for start in starts_of(task):
+            paper = figures.table1.get(start, {}) if figures else {}
             cells = []
             for method in ("bc-stabilizer", "no-restable", "buds"):
                 ours = _find(rows, task, method, start=start)
-                cells.append(f"{_pct(ours)} (paper {_paper(paper[method])})")
+                cells.append(f"{_pct(ours)} (paper {_paper(paper.get(method))})")
             mono = _find(rows, task, "monolithic", start=start)
             oracle = _find(rows, task, "oracle", start=start)
-            fails = PAPER_TABLE1_FAILURES[(task, start)]
+            fails = figures.table1_failures.get(start) if figures else None
             cells += [
-                f"{_pct(mono)} (paper 0)",
+                f"{_pct(mono)} (paper {0 if figures else '—'})",
                 _pct(oracle),
-                f"{_failures(_find(rows, task, 'buds', start=start))} (paper {' / '.join(map(str, fails))})",
+                f"{_failures(_find(rows, task, 'buds', start=start))} (paper {_counts(fails)})",
             ]
             lines.append(f"| {_title(task, start)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -74,18 +77,19 @@ def table2(rows: list[dict], tasks: tuple[str, ...]) -> str:
         "|---|---|---|---|---|",
     ]
     for task in tasks:
-        if task not in PAPER_TABLE2:
+        if "ood" not in task_class(task).tags:
             continue
-        start = "clean" if task == "jacket_zip" else ""
-        easy, hard, hard40, fails = PAPER_TABLE2[task]
+        start = starts_of(task)[0]
+        figures = _paper_of(task)
+        easy, hard, hard40, fails = figures.table2 if figures and figures.table2 else (None, None, None, None)
         e, h = _find(rows, task, "buds", "easy", start), _find(rows, task, "buds", "hard", start)
         h40 = _find(rows, task, "buds-40demo", "hard", start)
         counts = "—"
         if e is not None and h is not None:
             counts = " / ".join(str(e["failures"].get(k, 0) + h["failures"].get(k, 0)) for k in FAILURE_LABELS)
         lines.append(
-            f"| {TASK_TITLES[task]} | {_pct(e)} (paper {_paper(easy)}) | {_pct(h)} (paper {_paper(hard)}) | "
-            f"{_pct(h40)} (paper {_paper(hard40)}) | {counts} (paper {' / '.join(map(str, fails))}) |"
+            f"| {_title(task)} | {_pct(e)} (paper {_paper(easy)}) | {_pct(h)} (paper {_paper(hard)}) | "
+            f"{_pct(h40)} (paper {_paper(hard40)}) | {counts} (paper {_counts(fails)}) |"
         )
     return "\n".join(lines)
 
@@ -98,7 +102,7 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     methods = ("oracle", "buds", "no-restable", "bc-stabilizer", "monolithic")
-    groups = [(t, s) for t in tasks for s in (("clean", "occluded") if t == "jacket_zip" else ("",))]
+    groups = [(t, s) for t in tasks for s in starts_of(t)]
     fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(groups)), 3.6), dpi=110)
     width = 0.8 / len(methods)
     for k, method in enumerate(methods):
@@ -109,9 +113,13 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
             stds.append(0 if r is None else 100 * r["std"])
         x = np.arange(len(groups)) + (k - len(methods) / 2 + 0.5) * width
         ax.bar(x, means, width, yerr=stds, capsize=2, label=method)
+    labelled = False
     for i, (task, start) in enumerate(groups):
-        paper = PAPER_TABLE1[(task, start)]["buds"]
-        ax.plot([i - 0.4, i + 0.4], [paper[0]] * 2, "k--", lw=1, label="paper BUDS" if i == 0 else None)
+        figures = _paper_of(task)
+        paper = figures.table1.get(start, {}).get("buds") if figures else None
+        if paper is not None:
+            ax.plot([i - 0.4, i + 0.4], [paper[0]] * 2, "k--", lw=1, label=None if labelled else "paper BUDS")
+            labelled = True
     ax.set_xticks(np.arange(len(groups)), [_title(t, s) for t, s in groups], fontsize=8)
     ax.set_ylabel("task progress (%)")
     ax.set_ylim(0, 125)  # room above the 100 % bars for the legend
@@ -126,15 +134,13 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
 def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> str:
     """Markdown: minutes of collection, training and evaluation per task (summed finished stages), and the total."""
     lines = ["| Task | Collection | Training | Evaluation | Total |", "|---|---|---|---|---|"]
-    from buds.pipeline.reproduce import STAGE_KEYS
-
     total = dict.fromkeys(STAGE_KEYS, 0.0)
     for task in tasks:
         t = times.get(task, dict.fromkeys(STAGE_KEYS, 0.0))
         for k in total:
             total[k] += t[k]
         cells = [f"{t[k] / 60:.1f}" for k in total] + [f"{sum(t.values()) / 60:.1f}"]
-        lines.append(f"| {TASK_TITLES[task]} | " + " | ".join(cells) + " |")
+        lines.append(f"| {_title(task)} | " + " | ".join(cells) + " |")
     cells = [f"**{total[k] / 60:.1f}**" for k in total] + [f"**{sum(total.values()) / 60:.1f}**"]
     lines.append("| All | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -148,17 +154,15 @@ def latency_table(rows: list[dict]) -> str:
             lat = [r["latency_ms"][k] for k in ("median", "p95")]
             cells = " | ".join("—" if x is None else f"{x:.1f}" for x in lat)
             lines.append(
-                f"| {TASK_TITLES[r['task']]} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | {cells} |"
+                f"| {_title(r['task'])} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | {cells} |"
             )
     return "\n".join(lines)
 
 
 def write_report(out: Path, results: dict) -> None:
     """``report.md`` and ``success.png`` in ``out`` from a ``results.json`` object."""
-    from buds.pipeline.reproduce import stage_times
-
     rows = results["rows"]
-    tasks = tuple(t for t in TASKS if t in results["tasks"])
+    tasks = tuple(t for t in benchmark_tasks() if t in results["tasks"])
     bar_chart(rows, tasks, out / "success.png")
     text = f"""# buds reproduce — preset `{results["preset"]}`
 
@@ -170,7 +174,7 @@ our figure first, the paper's real-robot figure in brackets. Failure counts use 
 {table1(rows, tasks)}
 
 ## Table 2 — out-of-distribution objects
-{table2(rows, tasks) if any(t in PAPER_TABLE2 for t in tasks) else "(no task with out-of-distribution objects was run)"}
+{table2(rows, tasks) if any("ood" in task_class(t).tags for t in tasks) else "(no task with out-of-distribution objects was run)"}
 
 ![success](success.png)
 

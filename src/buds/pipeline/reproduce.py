@@ -19,12 +19,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from buds.data.atomic import atomic_write_text
+from buds.data.lock import WriterLock
 from buds.errors import ConfigError, UnknownNameError
-from buds.pipeline.plan import DEFAULT_TASK, TASKS, Row, datasets_for, models_for, rows_for
+from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks, datasets_for, models_for, rows_for
 from buds.pipeline.subset import write_first_episodes
+from buds.provenance import versions
 
 PRESETS = ("quick", "paper", "tiny")
-STAGE_KEYS = ("collect_s", "train_s", "eval_s")  # :func:`stage_times` per task
 
 
 @dataclass(frozen=True)
@@ -59,14 +61,21 @@ class ReproduceConfig:
         if self.preset not in PRESETS:
             raise UnknownNameError("preset", self.preset, PRESETS)
         for t in self.task_list:
-            if t not in TASKS:
-                raise UnknownNameError("task", t, (*TASKS, "all"))
+            if t not in benchmark_tasks():
+                raise UnknownNameError("task", t, (*benchmark_tasks(), "all"))
         if self.workers < 1:
             raise ConfigError(f"ReproduceConfig.workers={self.workers} must be ≥ 1")
+        if self.trials is not None and self.trials < 1:
+            raise ConfigError(f"ReproduceConfig.trials={self.trials} must be ≥ 1 (None: the preset's)")
+        from buds.evaluation.methods import METHODS
+
+        for m in self.only_methods:
+            if m not in METHODS:
+                raise UnknownNameError("method", m, METHODS)
 
     @property
     def task_list(self) -> tuple[str, ...]:
-        return TASKS if "all" in self.tasks else tuple(self.tasks)
+        return benchmark_tasks() if "all" in self.tasks else tuple(self.tasks)
 
     @property
     def n_trials(self) -> int:
@@ -111,13 +120,13 @@ def collect_stage(config: ReproduceConfig, task: str) -> dict[str, Path]:
             )
         )
         summary["wall_s"] = time.perf_counter() - t0
-        done.write_text(json.dumps(summary))
+        atomic_write_text(done, json.dumps(summary))
     acting, done = folder / "acting.hdf5", folder / "acting.done"
     files["acting"] = acting
     if not done.exists():
         acting.unlink(missing_ok=True)
         n = write_first_episodes(files["acting_40"], acting, _scale(config, 20))
-        done.write_text(json.dumps({"items": n, "from": "acting_40"}))
+        atomic_write_text(done, json.dumps({"items": n, "from": "acting_40"}))
     return files
 
 
@@ -196,17 +205,28 @@ def eval_stage(config: ReproduceConfig, task: str) -> list[dict]:
             )
         )
         result["wall_s"] = time.perf_counter() - t0
-        path.write_text(json.dumps(result))
+        atomic_write_text(path, json.dumps(result))
         results.append(result)
     return results
 
 
 def run(config: ReproduceConfig) -> dict:
-    """The whole pipeline; returns the ``results.json`` object."""
+    """The whole pipeline; returns the ``results.json`` object.
+
+    Raises:
+        LockError: another ``buds reproduce`` writes into ``config.out``.
+    """
+    t0 = time.perf_counter()
+    if config.out.exists() and not config.out.is_dir():
+        raise ConfigError(f"--out {config.out} is an existing file, not a folder; choose another path")
+    config.out.mkdir(parents=True, exist_ok=True)
+    with WriterLock(config.out):  # one reproduce per output folder
+        return _run_locked(config, t0)
+
+
+def _run_locked(config: ReproduceConfig, t0: float) -> dict:
     from buds.pipeline.report import write_report
 
-    t0 = time.perf_counter()
-    config.out.mkdir(parents=True, exist_ok=True)
     rows = []
     for task in config.task_list:
         files = collect_stage(config, task)
@@ -216,33 +236,13 @@ def run(config: ReproduceConfig) -> dict:
         "preset": config.preset,
         "tasks": list(config.task_list),
         "wall_s": time.perf_counter() - t0,
+        "versions": versions(),
         "rows": rows,
     }
-    (config.out / "results.json").write_text(json.dumps(results, indent=1))
+    atomic_write_text(config.out / "results.json", json.dumps(results, indent=1))
     write_report(config.out, results)
     _log(config, f"done in {results['wall_s'] / 60:.1f} min: {config.out / 'report.md'}")
     return results
 
 
-def stage_times(out: Path) -> dict[str, dict[str, float]]:
-    """Wall seconds of each finished stage under ``out``, per task: ``{task: {collect_s, train_s, eval_s}}``.
-
-    Every stage records its own wall time when it finishes, so the sums add up work done across reruns: what a run
-    from scratch would take when the stages run one after another.
-    """
-    times: dict[str, dict[str, float]] = {}
-
-    def add(task: str, stage: str, seconds: float) -> None:
-        times.setdefault(task, dict.fromkeys(STAGE_KEYS, 0.0))[stage] += seconds
-
-    for done in (out / "data").glob("*/*.done"):
-        add(done.parent.name, "collect_s", json.loads(done.read_text()).get("wall_s", 0.0))
-    for wall in (out / "models").glob("*/*/wall_s.json"):
-        add(wall.parent.parent.name, "train_s", json.loads(wall.read_text())["wall_s"])
-    for ev in (out / "eval").glob("*.json"):
-        row = json.loads(ev.read_text())
-        add(row["task"], "eval_s", row.get("wall_s", 0.0))
-    return times
-
-
-__all__ = ["ReproduceConfig", "Row", "run", "stage_times"]
+__all__ = ["ReproduceConfig", "Row", "run"]

@@ -34,15 +34,11 @@ class CheckTaskConfig:
                 raise UnknownNameError("stabilizer condition", c, CONDITIONS)
 
 
-def _task_kwargs(config: CheckTaskConfig) -> dict:
-    return {} if config.start is None else {"start": config.start}
-
-
 def _trial(args: tuple[CheckTaskConfig, str, int]) -> tuple[str, int, float]:
     from buds.sim.env import BudsEnv
 
     config, condition, seed = args
-    env = BudsEnv(config.task, variant=config.variant, cameras=(), depth=False, **_task_kwargs(config))
+    env = BudsEnv(config.task, variant=config.variant, cameras=(), depth=False, start=config.start)
     try:
         env.reset(seed=seed)
         expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=config.noise)
@@ -56,7 +52,7 @@ def run(config: CheckTaskConfig, progress_bar: bool = True) -> dict:
     """Run ``trials`` seeded episodes per condition; returns the JSON-ready summary."""
     from buds.sim.task import make_task
 
-    make_task(config.task, variant=config.variant, **_task_kwargs(config))  # validate names before forking
+    make_task(config.task, variant=config.variant, start=config.start)  # validate names before forking
     jobs = [(config, c, config.seed + i) for c in config.conditions for i in range(config.trials)]
     results: list[tuple[str, int, float]] = []
     bar = None

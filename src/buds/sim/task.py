@@ -8,7 +8,10 @@ environment (:class:`~buds.sim.env.BudsEnv`) owns the arms, cameras and control;
 from __future__ import annotations
 
 import abc
+import importlib
+import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import mujoco
@@ -21,6 +24,8 @@ if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
 
 _REGISTRY: dict[str, type[Task]] = {}
+_imported: set[str] = set()
+TASK_MODULES_ENV = "BUDS_TASK_MODULES"
 # Keys every task's oracle provides (see Task.oracle).
 ORACLE_KEYS = (
     "stabilize_point_world",
@@ -38,33 +43,84 @@ ORACLE_KEYS = (
 MIN_TOPDOWN_GRASP_Z_M = 0.014
 
 
+Figure = tuple[float, float]  # success %, its std
+
+
+@dataclass(frozen=True)
+class PaperFigures:
+    """The paper's real-robot results for one task, which reports print beside ours.
+
+    Attributes:
+        table1: start condition (``""``: none) -> method (``bc-stabilizer``, ``no-restable``, ``buds``) -> figure,
+            ``None`` where the paper did not evaluate the method.
+        table1_failures: start -> BUDS failure counts (ŵˢ, πᵃ, fʳ, G) over 10 trials.
+        table2: out-of-distribution figures (BUDS easy, BUDS hard, 40-Demo hard) and the BUDS failure counts
+            over their 20 trials, or ``None`` where the paper has none.
+    """
+
+    table1: dict[str, dict[str, Figure | None]]
+    table1_failures: dict[str, tuple[int, int, int, int]]
+    table2: tuple[Figure, Figure, Figure, tuple[int, int, int, int]] | None = None
+
+
 def register_task(name: str) -> Callable[[type[Task]], type[Task]]:
     """Class decorator registering a task under its CLI name (e.g. ``"cut_vegetable"``)."""
 
     def wrap(cls: type[Task]) -> type[Task]:
         cls.name = name
+        cls.title = cls.__dict__.get("title") or name.replace("_", " ").title()
         _REGISTRY[name] = cls
         return cls
 
     return wrap
 
 
-def task_names() -> list[str]:
-    """Names of every registered task."""
-    _import_builtin_tasks()
-    return sorted(_REGISTRY)
+def task_names(tag: str | None = None) -> list[str]:
+    """Names of every registered task, in registration order; with ``tag``, only the tasks carrying it."""
+    _import_tasks()
+    return [name for name, cls in _REGISTRY.items() if tag is None or tag in cls.tags]
+
+
+def task_class(name: str) -> type[Task]:
+    """The registered class of a task; unknown names raise an error listing the valid ones."""
+    _import_tasks()
+    if name not in _REGISTRY:
+        raise UnknownNameError("task", name, _REGISTRY)
+    return _REGISTRY[name]
 
 
 def make_task(name: str, **kwargs: Any) -> Task:
-    """Instantiate a registered task by name; unknown names raise an error listing the valid ones."""
-    _import_builtin_tasks()
-    if name not in _REGISTRY:
-        raise UnknownNameError("task", name, _REGISTRY)
-    return _REGISTRY[name](**kwargs)
+    """Instantiate a registered task by name (``variant=``, ``start=``); bad names list the valid ones."""
+    cls = task_class(name)
+    unknown = sorted(set(kwargs) - {"variant", "start"})
+    if unknown:
+        raise ConfigError(f"task {name!r} takes no option {', '.join(unknown)}; its options: variant, start")
+    return cls(**kwargs)
 
 
-def _import_builtin_tasks() -> None:
+def env_id(name: str) -> str:
+    """Gymnasium id of a task: ``cut_vegetable`` -> ``buds/CutVegetable-v0``."""
+    return "buds/" + "".join(part.capitalize() for part in name.split("_")) + "-v0"
+
+
+def _import_tasks() -> None:
+    """Import the built-in tasks, then the modules named in ``$BUDS_TASK_MODULES`` (comma-separated).
+
+    Importing a task module registers its task. The environment variable lets a task that lives outside
+    :mod:`buds` (a user's package, a test) reach every process, including spawned collection and evaluation
+    workers and the ``buds`` command.
+    """
     import buds.sim.tasks  # noqa: F401  (registers the built-in tasks)
+
+    for module in filter(None, (m.strip() for m in os.environ.get(TASK_MODULES_ENV, "").split(","))):
+        if module not in _imported:
+            try:
+                importlib.import_module(module)
+            except ImportError as exc:
+                raise ConfigError(
+                    f"${TASK_MODULES_ENV} names {module!r}, which cannot be imported ({exc}); fix the module path"
+                ) from exc
+            _imported.add(module)
 
 
 class Task(abc.ABC):
@@ -72,6 +128,16 @@ class Task(abc.ABC):
 
     Class attributes:
         name: registry / CLI name.
+        title: the name people read (reports, tables): ``"Cut Vegetable"``.
+        starts: start conditions (Jacket Zip: clean, occluded); the first is the default; empty: none.
+        tags: what the benchmark does with the task: ``benchmark`` (``buds reproduce`` runs it), ``no_restable``
+            (the No-Restable baseline is evaluated on it, as in the paper's Table 1), ``ood`` (the easy and
+            hard variants are evaluated, Table 2).
+        keypoint_variants: the variants whose images train the keypoint model (Jacket Zip: three jackets).
+        paper: the paper's figures for the task (:class:`PaperFigures`), ``None`` for a task not in the paper.
+        max_step_motion_m: the furthest any free object (a body with degrees of freedom hanging from the world)
+            may move in one control step under any stabilizer condition; more means the physics misbehaved. The
+            smoke test over every task checks it.
         policy_cameras: cameras of the acting policy and the restabilizing classifier (the paper's camera table).
         keypoint_camera: camera of the stabilizing and grasp keypoint models (overhead in the paper).
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
@@ -86,6 +152,12 @@ class Task(abc.ABC):
     """
 
     name: ClassVar[str] = ""
+    title: ClassVar[str] = ""
+    starts: ClassVar[tuple[str, ...]] = ()
+    tags: ClassVar[frozenset[str]] = frozenset()
+    keypoint_variants: ClassVar[tuple[str, ...]] = ("train",)
+    paper: ClassVar[PaperFigures | None] = None
+    max_step_motion_m: ClassVar[float] = 0.05  # the arms' own limit per step: nothing they push moves faster
     policy_cameras: ClassVar[tuple[str, ...]] = ("overhead", "side")
     keypoint_camera: ClassVar[str] = "overhead"
     actor_space: ClassVar[str] = "xyz"
@@ -97,10 +169,15 @@ class Task(abc.ABC):
     demo_noise: ClassVar[float] = 0.0
     actor_pregrasped: ClassVar[bool] = False
 
-    def __init__(self, variant: str = "train"):
+    def __init__(self, variant: str = "train", start: str | None = None):
         if variant not in self.variants:
             raise UnknownNameError(f"{self.name} variant", variant, self.variants)
+        if start is not None and not self.starts:
+            raise ConfigError(f"task {self.name!r} has no start conditions (got start {start!r}); leave it out")
+        if start is not None and start not in self.starts:
+            raise UnknownNameError(f"{self.name} start", start, self.starts)
         self.variant = variant
+        self.start = start if start is not None else (self.starts[0] if self.starts else None)
 
     # --- model -------------------------------------------------------------------------------------------
     @abc.abstractmethod

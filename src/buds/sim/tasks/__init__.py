@@ -1,7 +1,6 @@
-"""Built-in tasks: every module in this package registers its task on import."""
+"""Built-in tasks: importing a module registers its task (:func:`buds.sim.task.register_task`).
 
-import importlib
-import pkgutil
+The import order is the registry's order, which reports and ``buds reproduce --task all`` follow: the paper's.
+"""
 
-for _module in pkgutil.iter_modules(__path__):
-    importlib.import_module(f"{__name__}.{_module.name}")
+from buds.sim.tasks import pepper_grinder, jacket_zip, marker_cap, cut_vegetable, empty  # noqa: F401, I001

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import Task, register_task
+from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
@@ -165,14 +165,21 @@ class CutVegetable(Task):
     1.5 mm and turned less than 2.5° while the blade went through. Success: three good cuts.
     """
 
+    title = "Cut Vegetable"
+    tags = frozenset({"benchmark", "no_restable", "ood"})
+    paper = PaperFigures(
+        table1={"": {"bc-stabilizer": (15.0, 17), "no-restable": (46.6, 28), "buds": (66.8, 24)}},
+        table1_failures={"": (2, 4, 0, 3)},
+        table2=((85.0, 13), (26.6, 26), (30.0, 33), (4, 6, 0, 6)),
+    )
     policy_cameras = ("wrist", "side")
     variants = ("train", "easy", "hard")
     max_steps = 300
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
     actor_pregrasped = True  # the knife is in the actor's gripper from the start
 
-    def __init__(self, variant: str = "train"):
-        super().__init__(variant)
+    def __init__(self, variant: str = "train", start: str | None = None):
+        super().__init__(variant, start)
         self.spec = VEGETABLES[variant]
         self.tail_length_m = self.spec.length_m - N_FINE * PITCH_M
         self.n_tail = max(1, int(np.ceil(self.tail_length_m / TAIL_SEGMENT_M - 1e-6)))
@@ -328,10 +335,13 @@ class CutVegetable(Task):
         gap, depth_frac, point = hit
         pair = self._body[[gap, gap + 1]]
         v_flesh = 0.5 * (d.cvel[pair[0], 3:5] + d.cvel[pair[1], 3:5])
-        # Implicit (backward Euler) viscous coupling to the part still in one piece: stable at a 2 ms step for
-        # any drag coefficient, however light the slices.
+        # Implicit (backward Euler) viscous coupling, with the mass the force acts on: the two slices either side
+        # of the blade. The compliant flesh lets them move apart from the rest of the vegetable within one 2 ms
+        # step, so taking the whole uncut part's mass here (as before) under-damped the coupling on ~1 g slices:
+        # the force flipped sign every few steps, flicked the vegetable off the board and, under MuJoCo 4.1, off
+        # the table. With the pair's mass the coupling is stable for any drag coefficient and slice mass.
         c = self.spec.drag_ns_per_m * depth_frac
-        m = self._mass[self._frontier + 1 :].sum()
+        m = self._mass[gap] + self._mass[gap + 1]
         f = c * (v_tip[:2] - v_flesh) / (1.0 + c * env.model.opt.timestep / m)
         n = np.linalg.norm(f)
         if n > MAX_DRAG_N:

@@ -46,9 +46,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import mujoco
 import numpy as np
 
-from buds.errors import UnknownNameError
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import Task, register_task
+from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
@@ -61,7 +60,6 @@ SLIDER_HEIGHT_M = 0.008  # slider centre above the tape vertices
 TAB_HEIGHT_M = 0.03  # the actor grasps the pull tab here (above the cloth, so its pads never drag the cloth)
 PIN_BELOW_M = 0.035  # the oracle pins this far (along the tape) below the slider
 PIN_INSET_M = 0.012  # ... and this far inside the cloth from the tape
-STARTS = ("clean", "occluded")
 PAD_HALF_HEIGHT_M = 0.012  # the gripper pads extend this far below the TCP
 CLOTH_RADIUS_M = 0.003
 CLOTH_TOP_M = 0.006  # the cloth's top surface above the table (tape vertices at z ≈ 0.003 plus the cloth radius)
@@ -128,6 +126,18 @@ def _fmt(v) -> str:
 class JacketZip(Task):
     __doc__ = __doc__
 
+    title = "Jacket Zip"
+    tags = frozenset({"benchmark", "no_restable", "ood"})
+    paper = PaperFigures(
+        table1={
+            "clean": {"bc-stabilizer": (28.2, 24), "no-restable": (58.8, 39), "buds": (72.1, 18)},
+            "occluded": {"bc-stabilizer": (21.6, 17), "no-restable": (51.1, 37), "buds": (55.7, 37)},
+        },
+        table1_failures={"clean": (0, 3, 3, 1), "occluded": (1, 2, 1, 2)},
+        table2=((62.3, 40), (28.8, 27), (23.1, 25), (10, 3, 0, 2)),
+    )
+    starts = ("clean", "occluded")  # occluded: a fold hides 20–30 % of the zipper
+    keypoint_variants = ("train", "train_dark_grey", "train_blue")  # the paper's three training jackets
     policy_cameras = ("overhead", "side")
     variants = tuple(JACKETS)
     max_steps = 450
@@ -139,11 +149,8 @@ class JacketZip(Task):
     DAMP_NS_PER_M: ClassVar[float] = 1.0
     MAX_FORCE_N: ClassVar[float] = 8.0
 
-    def __init__(self, variant: str = "train", start: str = "clean"):
-        super().__init__(variant)
-        if start not in STARTS:
-            raise UnknownNameError("jacket_zip start", start, STARTS)
-        self.start = start
+    def __init__(self, variant: str = "train", start: str | None = None):
+        super().__init__(variant, start)
         self.spec = JACKETS[variant]
         sx, sy = self.spec.spacing_m
         self.length_m = (NY - 1) * sy

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import Task, register_task
+from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import R_DOWN, TaskXml
 
 if TYPE_CHECKING:
@@ -123,13 +123,20 @@ class MarkerCap(Task):
     (``restabilize_needed``). Variants: ``train`` (Crayola-like), ``easy`` (Expo-like), ``hard`` (Redimark-like).
     """
 
+    title = "Marker Cap"
+    tags = frozenset({"benchmark", "ood"})
+    paper = PaperFigures(
+        table1={"": {"bc-stabilizer": (0.0, 0), "no-restable": None, "buds": (90.1, 16)}},
+        table1_failures={"": (1, 2, 0, 0)},
+        table2=((60.0, 14), (53.3, 39), (56.7, 39), (17, 1, 0, 0)),
+    )
     policy_cameras = ("overhead", "wrist")
     variants = ("train", "easy", "hard")
     max_steps = 420
     demo_noise = 0.3  # of the phase speed: 1.8 mm per step approaching, 0.36 mm pushing
 
-    def __init__(self, variant: str = "train"):
-        super().__init__(variant)
+    def __init__(self, variant: str = "train", start: str | None = None):
+        super().__init__(variant, start)
         self.spec = VARIANTS[variant]
         s = self.spec
         self.barrel_half = (s.length - s.tip_length) / 2

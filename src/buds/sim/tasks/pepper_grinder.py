@@ -19,7 +19,7 @@ from buds.sim.controller import MAX_DROT_RAD
 from buds.sim.ik import ArmKinematics
 from buds.sim.rotations import slerp_matrix
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import Task, register_task
+from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.ur16e import JOINT_NAMES
 from buds.sim.workcell import TaskXml, base_pose
 
@@ -133,17 +133,24 @@ class PepperGrinder(Task):
     lighter), ``hard`` (slim tall white body, green top, 0.5 N·m, heavier, grippier base).
     """
 
+    title = "Pepper Grinder"
+    tags = frozenset({"benchmark"})
+    paper = PaperFigures(
+        table1={"": {"bc-stabilizer": (39.9, 21), "no-restable": None, "buds": (100.0, 0)}},
+        table1_failures={"": (0, 0, 0, 0)},
+    )
     policy_cameras = ("overhead", "side")
     actor_space = "rpy"
     variants = ("train", "easy", "hard")
     max_steps = 360
     demo_noise = 0.1  # of the full twist speed: 0.03 rad per step
     stabilizer_carries = True
+    max_step_motion_m = 0.06  # carried at the arm's 5 cm per step; its origin swings a little about the TCP
 
     num_subtasks = len(PLATE_ORDER)
 
-    def __init__(self, variant: str = "train"):
-        super().__init__(variant)
+    def __init__(self, variant: str = "train", start: str | None = None):
+        super().__init__(variant, start)
         self.spec = GRINDERS[variant]
         self._kin = ArmKinematics(*base_pose(self.stabilizer_arm))
 
