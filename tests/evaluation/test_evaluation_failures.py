@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from buds.evaluation.failures import attribute_failure
-from buds.runtime.loop import EpisodeLog, StepEvent
+from buds.runtime.loop import EndCause, EpisodeLog, StepEvent
 
 
 def ev(step, state, **kw) -> StepEvent:
@@ -22,12 +22,12 @@ def acts(start, n, needed=False, restab=False) -> list[StepEvent]:
     return [ev(start + i, "act", restab=restab, ann={"restabilize_needed": needed}) for i in range(n)]
 
 
-def make(events, progress, reason="step budget of 300 exhausted", final="failed") -> EpisodeLog:
-    return EpisodeLog(events=events, final_state=final, reason=reason, progress=progress)
+def make(events, progress, cause=EndCause.BUDGET, final="failed") -> EpisodeLog:
+    return EpisodeLog(events=events, final_state=final, end_cause=cause.value, reason="(free text)", progress=progress)
 
 
 def test_full_success_has_no_failure():
-    assert attribute_failure(make(good_start() + acts(9, 5), 1.0, "task complete", "done")) is None
+    assert attribute_failure(make(good_start() + acts(9, 5), 1.0, EndCause.DONE, "done")) is None
 
 
 def test_acting_when_nothing_else_went_wrong():
@@ -41,14 +41,14 @@ def test_stabilize_point_outside_region():
 
 
 def test_stabilize_point_when_keypoints_refused_to_the_end():
-    events = [ev(i, "predict_keypoint", success=False, note="refused: no valid depth") for i in range(3)]
+    events = [ev(i, "predict_keypoint", success=False, refused=True, note="refused: no depth") for i in range(3)]
     events.append(ev(3, "failed", note="3 stabilizing keypoints refused; last: ..."))
-    log = make(events, 0.0, "3 stabilizing keypoints refused; last: no depth")
+    log = make(events, 0.0, EndCause.KEYPOINT_REFUSED)
     assert attribute_failure(log) == "stabilize_point"
 
 
 def test_a_recovered_refusal_is_not_a_fault():
-    events = [ev(0, "predict_keypoint", success=False, note="refused: no valid depth")] + good_start()
+    events = [ev(0, "predict_keypoint", success=False, refused=True, note="refused: no depth")] + good_start()
     assert attribute_failure(make(events + acts(9, 30), 0.5)) == "acting"
 
 
@@ -71,7 +71,7 @@ def test_restabilize_spurious():
 
 def test_grasp_failed_actor_grasp():
     events = good_start() + [ev(9, "pregrasp", success=False, note="nothing between the pads")] * 2
-    assert attribute_failure(make(events, 0.0, "actor grasp failed 2 times")) == "grasp"
+    assert attribute_failure(make(events, 0.0, EndCause.GRASP_FAILED)) == "grasp"
 
 
 def test_grasp_failed_hold_at_valid_point():
@@ -79,12 +79,12 @@ def test_grasp_failed_hold_at_valid_point():
         ev(8, "stabilize", point_world=[0, 0.5, 0], success=False, ann={"point_in_region": True}),
         ev(20, "stabilize", point_world=[0, 0.5, 0], success=False, ann={"point_in_region": True}),
     ]
-    assert attribute_failure(make(events, 0.0, "stabilizer hold failed 2 times: nothing")) == "grasp"
+    assert attribute_failure(make(events, 0.0, EndCause.HOLD_FAILED)) == "grasp"
 
 
 def test_earliest_fault_wins():
     events = good_start() + acts(9, 1, restab=True) + [ev(12, "pregrasp", success=False)]
-    assert attribute_failure(make(events, 0.0, "actor grasp failed 2 times")) == "restabilize"
+    assert attribute_failure(make(events, 0.0, EndCause.GRASP_FAILED)) == "restabilize"
 
 
 def test_monolithic_logs():
@@ -97,3 +97,18 @@ def test_monolithic_logs():
 def test_accepts_dicts():
     log = make(good_start() + acts(9, 30), 0.4)
     assert attribute_failure(log.to_dict()) == "acting"
+
+
+def test_refused_commands_and_exceptions_have_their_own_labels():
+    refused_act = good_start() + acts(9, 3) + [ev(12, "act", refused=True, note="actor action refused: NaN")]
+    assert attribute_failure(make(refused_act, 0.1, EndCause.COMMAND_REFUSED)) == "acting"
+    refused_hold = good_start()[:1] + [ev(8, "stabilize", refused=True, note="hold point refused")]
+    assert attribute_failure(make(refused_hold, 0.0, EndCause.COMMAND_REFUSED)) == "stabilize_point"
+    assert attribute_failure(make(good_start() + acts(9, 3), 0.1, EndCause.EXCEPTION)) == "error"
+
+
+def test_notes_are_not_parsed():
+    """A note that reads like a refusal is not one: only the ``refused`` flag and ``end_cause`` count."""
+    events = [ev(i, "predict_keypoint", success=False, note="refused: looks like text") for i in range(3)]
+    events += good_start() + acts(9, 30)
+    assert attribute_failure(make(events, 0.5, EndCause.BUDGET)) == "acting"

@@ -5,24 +5,30 @@ valid region, or keypoints were refused until the episode ended), ``grasp`` (G: 
 nothing until the episode ended),
 ``restabilize`` (f^r: a restabilize missed, the oracle asking for one for more than ``tolerance_steps`` acting
 steps, or a spurious one, fired with no oracle request within ``tolerance_steps``), ``acting`` (π^a: everything
-else that fell short). The earliest fault in the episode names the failure; a full success has none (``None``).
-Logs without any hold (Monolithic) are ``stabilize_point`` when the stabilizer never held a valid point, else
-``acting``.
+else that fell short), and ``error`` (no part: an exception ended the episode). A command refused by the loop's
+checks (:mod:`buds.runtime.guard`) is the fault of the part that produced it: the actor's action ``acting``, the
+stabilizer's step or hold point ``stabilize_point``, an actor grasp point ``grasp``. The earliest fault in the
+episode names the failure; a full success has none (``None``). Logs without any hold (Monolithic) are
+``stabilize_point`` when the stabilizer never held a valid point, else ``acting``.
+
+What ended the episode is read from ``EpisodeLog.end_cause`` (:class:`~buds.runtime.loop.EndCause`) and each
+event's ``refused`` flag, never from the free-text notes.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from buds.runtime.loop import EpisodeLog
+from buds.runtime.loop import EndCause, EpisodeLog
 
-LABELS = ("stabilize_point", "restabilize", "grasp", "acting")
+LABELS = ("stabilize_point", "restabilize", "grasp", "acting", "error")
+_REFUSED_BY_STATE = {"act": "acting", "stabilize": "stabilize_point", "pregrasp": "grasp"}
 SUCCESS_PROGRESS = 1.0 - 1e-9
 
 
 def _as_dicts(log: EpisodeLog | dict) -> tuple[list[dict[str, Any]], float, str]:
     d = log.to_dict() if isinstance(log, EpisodeLog) else log
-    return d["events"], float(d.get("progress") or 0.0), str(d.get("reason", ""))
+    return d["events"], float(d.get("progress") or 0.0), str(d.get("end_cause", ""))
 
 
 def _is_hold(e: dict) -> bool:
@@ -69,19 +75,24 @@ def attribute_failure(log: EpisodeLog | dict, tolerance_steps: int = 5) -> str |
         log: the episode's :class:`~buds.runtime.loop.EpisodeLog` or its ``to_dict()``.
         tolerance_steps: how many acting steps f^r may lag or lead the oracle.
     """
-    events, progress, reason = _as_dicts(log)
+    events, progress, cause = _as_dicts(log)
     if progress >= SUCCESS_PROGRESS:
         return None
+    if cause == EndCause.EXCEPTION.value:
+        return "error"
+    if cause == EndCause.COMMAND_REFUSED.value:
+        refused = [e for e in events if e.get("refused") and e["state"] in _REFUSED_BY_STATE]
+        return _REFUSED_BY_STATE[refused[-1]["state"]] if refused else "acting"
     if not any(_is_hold(e) for e in events):
         in_region = any(e.get("annotations", {}).get("stabilizer_in_region") for e in events)
         return "acting" if in_region else "stabilize_point"
     # Refusals and failed grasps that were retried successfully are not faults; those that ended the episode are.
-    refused_fatal = "keypoints refused" in reason
-    hold_fatal = "hold failed" in reason
-    grasp_fatal = "grasp failed" in reason or "no grasp model" in reason
+    refused_fatal = cause == EndCause.KEYPOINT_REFUSED.value
+    hold_fatal = cause == EndCause.HOLD_FAILED.value
+    grasp_fatal = cause in (EndCause.GRASP_FAILED.value, EndCause.NO_GRASP_MODEL.value)
     faults: list[tuple[int, str]] = []
     for i, e in enumerate(events):
-        if e["state"] in ("predict_keypoint", "restabilize") and str(e.get("note", "")).startswith("refused"):
+        if e["state"] in ("predict_keypoint", "restabilize") and e.get("refused"):
             if refused_fatal:
                 faults.append((i, "stabilize_point"))
         elif _is_hold(e) and (label := _hold_fault(e, hold_fatal)):

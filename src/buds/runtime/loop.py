@@ -15,6 +15,10 @@ otherwise runs one step of π^a. Each acting segment starts with ``π^a.reset()`
 (BC-Stabilizer) STABILIZE drives the stabilizer step by step until the arrival oracle (or a step cap) says
 stop, then holds there. Every decision is logged as a :class:`StepEvent`; model latency is measured with
 ``time.perf_counter`` around the model calls only.
+
+Every command is checked before it is sent (:mod:`buds.runtime.guard`: finite, shaped, within a per-step bound,
+points inside the workspace). A refused command, or any exception raised inside the episode, ends it as FAILED
+with its :class:`EndCause` and reason, so one bad trial never stops an evaluation.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from buds.errors import ConfigError
+from buds.errors import ConfigError, SafetyError
 from buds.keys import depth_key
 from buds.policy.base import Components, KeypointPrediction
+from buds.runtime.guard import CommandLimits, check_delta, check_point
 from buds.runtime.interface import BimanualRobot
 from buds.sim.camera import DeprojectionError
 
@@ -44,6 +49,19 @@ class LoopState(enum.Enum):
     RESTABILIZE = "restabilize"
     DONE = "done"
     FAILED = "failed"
+
+
+class EndCause(enum.Enum):
+    """Why an episode ended (``EpisodeLog.end_cause`` holds the value); failure attribution reads it."""
+
+    DONE = "done"  # the task is complete
+    BUDGET = "budget"  # the step budget ran out
+    KEYPOINT_REFUSED = "keypoint_refused"  # stabilizing keypoints refused max_keypoint_tries times in a row
+    HOLD_FAILED = "hold_failed"  # the stabilizer's hold failed max_stabilize_tries times in a row
+    GRASP_FAILED = "grasp_failed"  # the actor's grasp failed max_grasp_tries times in a row
+    NO_GRASP_MODEL = "no_grasp_model"  # the actor holds nothing and the method cannot grasp
+    COMMAND_REFUSED = "command_refused"  # a command failed its check (non-finite, too large, outside the workspace)
+    EXCEPTION = "exception"  # something raised inside the episode (the reason names it)
 
 
 TERMINAL = (LoopState.DONE, LoopState.FAILED)
@@ -67,7 +85,8 @@ class StepEvent:
         restab_prob: f^r's probability.
         latency_ms: model inference time of this decision (``None`` where no model ran).
         success: outcome of a motion (hold, grasp, release).
-        note: free text: the refusal reason, the failure reason.
+        refused: a predicted point or a command was refused by its check (``note`` says why).
+        note: free text for people: the refusal reason, the failure reason.
         annotations: the robot's privileged facts right after the decision (simulator oracles).
     """
 
@@ -79,6 +98,7 @@ class StepEvent:
     restab_prob: float | None = None
     latency_ms: float | None = None
     success: bool | None = None
+    refused: bool = False
     note: str = ""
     annotations: dict[str, Any] = field(default_factory=dict)
 
@@ -88,10 +108,12 @@ class StepEvent:
 
 @dataclass
 class EpisodeLog:
-    """Everything one episode of the loop did: events in order, the final state and why it ended."""
+    """Everything one episode of the loop did: events in order, the final state and why it ended (``end_cause``,
+    an :class:`EndCause` value, for programs; ``reason`` for people)."""
 
     events: list[StepEvent] = field(default_factory=list)
     final_state: str = ""
+    end_cause: str = ""
     reason: str = ""
     steps: int = 0
     progress: float | None = None
@@ -105,6 +127,7 @@ class EpisodeLog:
         return {
             "events": [e.to_dict() for e in self.events],
             "final_state": self.final_state,
+            "end_cause": self.end_cause,
             "reason": self.reason,
             "steps": self.steps,
             "progress": self.progress,
@@ -131,6 +154,7 @@ class LoopConfig:
         restab_consecutive: f^r must be at or above its threshold on this many control steps in a row before
             the loop restabilizes (1 = the paper: fire on the first positive frame). While a run is pending, an
             actor holding something keeps acting and an empty-handed actor waits instead of pre-grasping.
+        limits: per-step bounds every command is checked against (:class:`~buds.runtime.guard.CommandLimits`).
     """
 
     max_keypoint_tries: int = 3
@@ -140,6 +164,7 @@ class LoopConfig:
     reset_after_restab: bool = True
     clear_view: bool = True
     restab_consecutive: int = 3
+    limits: CommandLimits = field(default_factory=CommandLimits)
 
     def __post_init__(self):
         for name in (
@@ -169,15 +194,10 @@ def resolve_point(robot: BimanualRobot, pred: KeypointPrediction, obs: dict[str,
             point = robot.camera(pred.camera).deproject_pixel(pred.px, depth)
         except DeprojectionError as exc:
             raise KeypointRefused(str(exc)) from exc
-    if point.shape != (3,) or not np.all(np.isfinite(point)):
-        raise KeypointRefused(f"point {point} is not a finite 3-D point")
-    low, high = robot.workspace()
-    if np.any(point < low) or np.any(point > high):
-        raise KeypointRefused(
-            f"point {np.round(point, 3).tolist()} m is outside the workspace "
-            f"{np.round(low, 3).tolist()}..{np.round(high, 3).tolist()}"
-        )
-    return point
+    try:
+        return check_point(point, *robot.workspace(), what=f"keypoint of camera {pred.camera!r}")
+    except SafetyError as exc:
+        raise KeypointRefused(str(exc)) from exc
 
 
 def _ms(t0: float) -> float:
@@ -222,14 +242,29 @@ class StabilizeActLoop:
 
     # --- driver ---------------------------------------------------------------------------------------
     def run(self) -> EpisodeLog:
-        """Run until DONE or FAILED; returns the episode log."""
+        """Run until DONE or FAILED; returns the episode log. Never raises for what happens inside the episode:
+        a refused command or an exception ends it as FAILED with its :class:`EndCause` (``KeyboardInterrupt``
+        still stops the program)."""
+        try:
+            self._run()
+        except SafetyError as exc:  # logged in the state that sent the command, then the end
+            self._event(refused=True, note=str(exc))
+            self._end(LoopState.FAILED, str(exc), EndCause.COMMAND_REFUSED)
+        except Exception as exc:  # any failure inside a trial is that trial's recorded failure, with its reason
+            log.exception("episode raised")
+            self._end(LoopState.FAILED, f"{type(exc).__name__}: {exc}", EndCause.EXCEPTION)
+        self.log.steps = self.robot.steps
+        self.log.progress = self.robot.progress()
+        return self.log
+
+    def _run(self) -> None:
         idle = 0  # iterations in a row that took no control step
         while self.state not in TERMINAL:
             if self.robot.is_done():
-                self._end(LoopState.DONE, "task complete")
+                self._end(LoopState.DONE, "task complete", EndCause.DONE)
                 break
             if self.robot.steps >= self.robot.budget:
-                self._end(LoopState.FAILED, f"step budget of {self.robot.budget} exhausted")
+                self._end(LoopState.FAILED, f"step budget of {self.robot.budget} exhausted", EndCause.BUDGET)
                 break
             before = self.robot.steps
             {
@@ -245,9 +280,6 @@ class StabilizeActLoop:
                 # spin the loop forever: spend a step so the budget still bounds the episode.
                 self.robot.wait()
                 idle = 0
-        self.log.steps = self.robot.steps
-        self.log.progress = self.robot.progress()
-        return self.log
 
     def _event(self, **kw) -> StepEvent:
         e = StepEvent(step=self.robot.steps, state=kw.pop("state", self.state.value), **kw)
@@ -255,10 +287,13 @@ class StabilizeActLoop:
         self.log.events.append(e)
         return e
 
-    def _end(self, state: LoopState, reason: str) -> None:
+    def _end(self, state: LoopState, reason: str, cause: EndCause) -> None:
         self.state = state
-        self.log.final_state, self.log.reason = state.value, reason
-        self._event(note=reason)
+        self.log.final_state, self.log.end_cause, self.log.reason = state.value, cause.value, reason
+        try:
+            self._event(note=reason)
+        except Exception as exc:  # after an exception the robot may not annotate any more: log the end without it
+            self.log.events.append(StepEvent(step=-1, state=state.value, note=f"{reason} (no annotations: {exc})"))
         (log.info if state is LoopState.DONE else log.warning)("episode ended %s: %s", state.value, reason)
 
     # --- states ---------------------------------------------------------------------------------------
@@ -271,11 +306,14 @@ class StabilizeActLoop:
         try:
             point = resolve_point(self.robot, pred, obs)
         except KeypointRefused as exc:
-            ev = self._event(keypoint_px=_list(pred.px), latency_ms=latency, success=False, note=f"refused: {exc}")
+            ev = self._event(
+                keypoint_px=_list(pred.px), latency_ms=latency, success=False, refused=True, note=f"refused: {exc}"
+            )
             log.warning("stabilizing keypoint refused: %s", exc)
             self._kp_tries += 1
             if self._kp_tries >= self.config.max_keypoint_tries:
-                self._end(LoopState.FAILED, f"{self._kp_tries} stabilizing keypoints refused; last: {exc}")
+                reason = f"{self._kp_tries} stabilizing keypoints refused; last: {exc}"
+                self._end(LoopState.FAILED, reason, EndCause.KEYPOINT_REFUSED)
             else:
                 self.robot.wait()
             return None, ev
@@ -300,6 +338,7 @@ class StabilizeActLoop:
             if self._target is None:
                 return
         point, self._target = self._target, None
+        point = check_point(point, *self.robot.workspace(), what="stabilizer hold point")
         self.hold_point = point
         result = self.robot.hold(point)
         ev = self._event(point_world=_list(point), success=result.success, note=result.reason)
@@ -317,7 +356,8 @@ class StabilizeActLoop:
         self.hold_point = None
         self._stab_tries += 1
         if self._stab_tries >= self.config.max_stabilize_tries:
-            self._end(LoopState.FAILED, f"stabilizer hold failed {self._stab_tries} times: {result.reason}")
+            reason = f"stabilizer hold failed {self._stab_tries} times: {result.reason}"
+            self._end(LoopState.FAILED, reason, EndCause.HOLD_FAILED)
         else:
             self.state = LoopState.PREDICT_KEYPOINT
 
@@ -328,6 +368,7 @@ class StabilizeActLoop:
         t0 = time.perf_counter()
         a = np.asarray(self.c.stabilizer_policy.act(obs), float).reshape(-1)[:3]
         latency = _ms(t0)
+        a = check_delta(a, "xyz", self.config.limits, "stabilizer step")
         self.robot.move_stabilizer(a)
         self._approach_steps += 1
         tcp = self.robot.stabilizer_tcp()
@@ -342,10 +383,11 @@ class StabilizeActLoop:
 
     def _pregrasp(self) -> None:
         if self.c.grasp is None:
-            self._end(LoopState.FAILED, "the actor holds nothing and the method has no grasp model")
+            reason = "the actor holds nothing and the method has no grasp model"
+            self._end(LoopState.FAILED, reason, EndCause.NO_GRASP_MODEL)
             return
         if self._grasp_tries >= self.config.max_grasp_tries:
-            self._end(LoopState.FAILED, f"actor grasp failed {self._grasp_tries} times")
+            self._end(LoopState.FAILED, f"actor grasp failed {self._grasp_tries} times", EndCause.GRASP_FAILED)
             return
         if self.config.clear_view:
             self.robot.clear_view("actor")
@@ -357,7 +399,9 @@ class StabilizeActLoop:
             point = resolve_point(self.robot, pred, obs)
         except KeypointRefused as exc:
             self._grasp_tries += 1
-            self._event(keypoint_px=_list(pred.px), latency_ms=latency, success=False, note=f"refused: {exc}")
+            self._event(
+                keypoint_px=_list(pred.px), latency_ms=latency, success=False, refused=True, note=f"refused: {exc}"
+            )
             log.warning("grasp keypoint refused: %s", exc)
             self.robot.wait()
             self.state = LoopState.ACT
@@ -406,9 +450,11 @@ class StabilizeActLoop:
             self.state = LoopState.PREGRASP
             return
         t0 = time.perf_counter()
-        action = np.asarray(self.c.acting.act(obs), float)
+        action = self.c.acting.act(obs)
         latency += _ms(t0)
-        self.robot.act(action)
+        # A robot that says nothing about its actor's action space is held to the stricter (metres) bound.
+        space = getattr(self.robot, "actor_space", "xyz")
+        self.robot.act(check_delta(action, space, self.config.limits, "actor action"))
         self._event(restab=fire, restab_prob=prob, latency_ms=latency)
 
     def _restabilize(self) -> None:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
 from buds.sim.camera import CameraInfo
 from buds.sim.controller import MAX_DPOS_M
@@ -48,6 +49,11 @@ class SimRobot:
     def steps(self) -> int:
         return int(self.env.steps)
 
+    @property
+    def actor_space(self) -> str:
+        """The actor's 3-D action space: ``"xyz"`` (m) or ``"rpy"`` (rad), for the loop's per-step bound."""
+        return self.env.task.actor_space
+
     # --- sensing ------------------------------------------------------------------------------------
     def observe(self) -> dict[str, np.ndarray]:
         return self.roles.obs
@@ -77,6 +83,7 @@ class SimRobot:
         in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
         if not self.env.task.stabilizer_carries:
             point = self.env.task.grasp_point_from_surface(point, "stabilizer")
+        point = check_point(point, *self.workspace(), what="stabilizer hold point after the seen-point correction")
         return _result(self.roles.hold(point), point_in_region=in_region, hold_point=point.tolist())
 
     def release(self) -> MotionResult:
@@ -95,6 +102,7 @@ class SimRobot:
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
         point = self._seen_point(np.asarray(point_world, float), "actor")
         point = self.env.task.grasp_point_from_surface(point, "actor")
+        point = check_point(point, *self.workspace(), what="actor grasp point after the seen-point correction")
         result = _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
         if result.success and not self.actor_grasped():
             # The pads closed on something, but not on what the task needs (cloth instead of the slider).
