@@ -10,24 +10,31 @@ Result (fractions in [0, 1]; ``std`` is the population standard deviation over t
 counts every label (zeros included). ``latency_ms`` summarises the decision latency of every trial (f^r + π^a per
 acting step, plus f^k when restabilizing; Monolithic: its policy per step); ``None`` values when nothing ran.
 Trial ``i`` uses seed ``EVAL_SEED_BASE + seed_offset + i`` (:mod:`buds.evaluation.seeds`).
+
+Anything that goes wrong inside a trial (a refused command, an exception) ends that trial as a recorded failure
+(``end_cause`` and ``reason`` in its summary), never the evaluation. A worker process that dies (killed, out of
+memory) ends the evaluation with an :class:`~buds.errors.EvaluationError` and no result, so no partial row is counted.
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from buds.errors import ConfigError, UnknownNameError
+from buds.errors import ConfigError, EvaluationError, UnknownNameError
 from buds.evaluation.failures import LABELS, attribute_failure
 from buds.evaluation.methods import METHODS, Method, load_method
 from buds.evaluation.seeds import eval_seeds
 from buds.evaluation.video import RolloutVideo
 from buds.provenance import versions
 from buds.runtime.direct import run_direct
-from buds.runtime.loop import EpisodeLog, StabilizeActLoop
+from buds.runtime.loop import EndCause, EpisodeLog, LoopState, StabilizeActLoop
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.task import Task, make_task
@@ -98,6 +105,8 @@ class TrialResult:
     restabilizations: int
     latencies_ms: list[float]
     log: EpisodeLog | None = None
+    end_cause: str = ""
+    reason: str = ""
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -106,21 +115,30 @@ class TrialResult:
             "failure": self.failure,
             "steps": self.steps,
             "restabilizations": self.restabilizations,
+            "end_cause": self.end_cause,
+            "reason": self.reason,
         }
 
 
 def run_trial(env: BudsEnv, method: Method, seed: int, max_steps: int = 0, video: RolloutVideo | None = None):
-    """Reset ``env`` with ``seed``, run ``method`` for one episode, attribute its failure."""
-    obs, _ = env.reset(seed=seed)
-    robot = SimRobot(env, obs, budget=max_steps or None, observers=[video] if video else None)
-    if method.is_direct:
-        log = run_direct(robot, method.direct_policy())
-    else:
-        components = method.components(env, np.random.default_rng(seed))
-        loop = StabilizeActLoop(robot, components, method.loop_config)
-        if video is not None:
-            video.attach(loop)
-        log = loop.run()
+    """Reset ``env`` with ``seed``, run ``method`` for one episode, attribute its failure.
+
+    An exception before the episode's loop runs (reset, building the components) is the trial's failure too."""
+    try:
+        obs, _ = env.reset(seed=seed)
+        robot = SimRobot(env, obs, budget=max_steps or None, observers=[video] if video else None)
+        if method.is_direct:
+            log = run_direct(robot, method.direct_policy())
+        else:
+            components = method.components(env, np.random.default_rng(seed))
+            loop = StabilizeActLoop(robot, components, method.loop_config)
+            if video is not None:
+                video.attach(loop)
+            log = loop.run()
+    except Exception as exc:  # any failure inside a trial is that trial's recorded failure, with its reason
+        logging.getLogger(__name__).exception("trial with seed %d raised", seed)
+        reason = f"{type(exc).__name__}: {exc}"
+        log = EpisodeLog(final_state=LoopState.FAILED.value, end_cause=EndCause.EXCEPTION.value, reason=reason)
     states = ("act",) if method.is_direct else ("act", "restabilize")
     return TrialResult(
         seed=seed,
@@ -130,6 +148,8 @@ def run_trial(env: BudsEnv, method: Method, seed: int, max_steps: int = 0, video
         restabilizations=log.restabilizations,
         latencies_ms=log.latencies_ms(states),
         log=log,
+        end_cause=log.end_cause,
+        reason=log.reason,
     )
 
 
@@ -222,6 +242,15 @@ def run(config: EvalConfig) -> dict[str, Any]:
         config.make_task()  # fail fast on a bad task / variant before starting processes
         load_method(config.method, config.models, config.make_task())
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(config.workers, len(jobs)), initializer=_init_worker, initargs=(config,)) as pool:
-            results = pool.map(_run_in_worker, jobs, chunksize=1)
+        # Unlike multiprocessing.Pool, which waits forever for the trial of a killed worker, the executor raises.
+        try:
+            with ProcessPoolExecutor(
+                min(config.workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(config,)
+            ) as pool:
+                results = list(pool.map(_run_in_worker, jobs))
+        except BrokenProcessPool as exc:
+            raise EvaluationError(
+                f"{config.task} / {config.method}: an evaluation worker process died (killed, or out of memory) "
+                "before its trials finished; no result was written, rerun the evaluation"
+            ) from exc
     return summarize(config, results)
