@@ -1,0 +1,488 @@
+"""Two UR arms and RealSense (or recorded) cameras as a :class:`~buds.runtime.interface.BimanualRobot`.
+
+Every motion is a sequence of 10 Hz control steps through :meth:`URBimanualRobot._step`, the one place a
+command reaches an arm. Each step, in order:
+
+1. both arms' safety modes (a protective or emergency stop raises :class:`ProtectiveStopError`; never unlocked)
+   and control scripts (stopped: the RTDE watchdog tripped, the loop had stalled);
+2. freshness: the robot state (controller timestamp advancing) and every camera's newest frame (and, for a
+   policy action, the observation it came from) must be younger than the limits; otherwise the arms hold still
+   (no new target, watchdog kicked) and, past ``limits.max_hold_s``, both stop and :class:`StaleDataError` ends
+   the run;
+3. each target: finite (before anything clamps), step size, commanded speed, workspace box, then the distance
+   between the arms' links at the controller's IK solution of the targets;
+4. send (a target computed before a reconnect is dropped), kick both watchdogs, wait for the period.
+
+A lost connection reconnects (the watchdog is set again) and the step holds; the next target is computed from
+the pose measured after the reconnect. Whoever runs the loop stops both arms in a ``finally``
+(:func:`buds.real.session.run_episode`).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from typing import Any
+
+import numpy as np
+
+from buds.errors import SafetyError
+from buds.keys import EE_POSE, PROPRIO, TCP_OFFSET, depth_key, image_key
+from buds.real.calibration_file import CameraCalibration
+from buds.real.cameras import CameraSource, Frame
+from buds.real.clock import Clock
+from buds.real.config import RealConfig
+from buds.real.limits import ARMS
+from buds.real.operator import NoOperator, Operator
+from buds.real.pose import matrix_to_quat, rotation_angle, rotvec_to_matrix, step_towards
+from buds.real.safety import (
+    StaleDataError,
+    check_arm_distance,
+    check_finite,
+    check_speed,
+    check_step,
+    check_workspace,
+    is_fresh,
+)
+from buds.real.ur_arm import ArmReading, LinkDown, RTDEFactory, URArm
+from buds.runtime.interface import CameraInfo, MotionResult
+
+log = logging.getLogger(__name__)
+
+
+def _records_safety(method):
+    """Remember the :class:`SafetyError` a command raised in ``robot.safety_error`` (the loop may catch it)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except SafetyError as exc:
+            self.safety_error = exc
+            raise
+
+    return wrapper
+
+
+GRIPPER_STEPS = 8  # control steps a Robotiq 2F-85 needs to close or open fully
+ARRIVED_M, ARRIVED_RAD = 1e-3, 1e-2
+_QUAT_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+class URBimanualRobot:
+    """The real cell behind the runtime's robot interface.
+
+    Args:
+        config: the run's config (arms, roles, limits).
+        cameras: camera name -> started source.
+        calibration: camera name -> extrinsics (from the calibration file).
+        factory: makes RTDE interfaces (ur-rtde's, or :class:`~buds.real.fake_rtde.FakeCell`).
+        clock: the loop's clock.
+        operator: says when the task is done and when the actor must let go (keyboard on a real run).
+
+    Attributes:
+        steps: control steps taken (held steps count too).
+        budget: steps allowed (``config.budget_steps``).
+        held_steps: steps held still because data was stale or a link was down.
+        reconnects: reconnects so far.
+        safety_error: the safety refusal or stop that ended the run (``None`` while none).
+    """
+
+    def __init__(
+        self,
+        config: RealConfig,
+        cameras: dict[str, CameraSource],
+        calibration: dict[str, CameraCalibration],
+        factory: RTDEFactory,
+        clock: Clock,
+        operator: Operator | None = None,
+    ):
+        missing = [c for c in cameras if c not in calibration]
+        if missing:
+            raise SafetyError(f"cameras {missing} have no calibration; calibrated: {sorted(calibration)}")
+        self.config, self.L, self.cameras, self.calibration, self.clock = (
+            config,
+            config.limits,
+            cameras,
+            calibration,
+            clock,
+        )
+        self.operator = operator or NoOperator()
+        self.arms = {a: URArm(a, config.arms[a], self.L, factory, clock) for a in ARMS}
+        self.stab, self.actor = config.stabilizer_arm, config.actor_arm
+        self.R_grasp = rotvec_to_matrix(config.grasp_rotvec_world)
+        self.steps, self.budget = 0, int(config.budget_steps)
+        self.held_steps = self.reconnects = 0
+        self._stale_since: float | None = None
+        self._obs_stamp: float | None = None
+        self._readings: dict[str, ArmReading] = {}
+        self._holding_tool = bool(config.actor_holds_tool)
+        self._infos: dict[str, CameraInfo] = {}
+        self.safety_error: SafetyError | None = None
+
+    @property
+    def actor_space(self) -> str:
+        """The actor's 3-D action space, ``"xyz"`` (m) or ``"rpy"`` (rad), for the loop's own per-step check."""
+        return self.config.action_space
+
+    # --- lifecycle --------------------------------------------------------------------------------------
+    def connect(self, go_home: bool = True) -> None:
+        """Connect both arms (watchdog set right after each connects), check them, start the cameras, go home."""
+        for arm in self.arms.values():
+            arm.connect()
+        for arm in self.arms.values():
+            arm.check_safety()
+        for name, cam in self.cameras.items():
+            cam.start()
+            K, w, h = cam.intrinsics()
+            self._infos[name] = CameraInfo(name, K, self.calibration[name].T_world_cam.copy(), w, h)
+        if go_home:
+            for arm in self.arms.values():
+                arm.move_home()
+        self._read_all()
+
+    def stop(self) -> None:
+        """Both arms: ``servoStop`` and ``stopScript`` (never raises)."""
+        for arm in self.arms.values():
+            arm.stop()
+
+    # --- sensing ----------------------------------------------------------------------------------------
+    def _read_all(self) -> dict[str, ArmReading]:
+        self._readings = {a: arm.read() for a, arm in self.arms.items()}
+        return self._readings
+
+    def _frames(self) -> dict[str, Frame | None]:
+        return {n: c.latest() for n, c in self.cameras.items()}
+
+    def observe(self) -> dict[str, np.ndarray]:
+        obs: dict[str, np.ndarray] = {}
+        stamps = []
+        for name, frame in self._frames().items():
+            if frame is None:
+                raise StaleDataError(f"camera {name!r} has delivered no frame; check its cable and serial")
+            obs[image_key(name)], obs[depth_key(name)] = frame.rgb, frame.depth_m
+            stamps.append(frame.stamp_s)
+        self._obs_stamp = min(stamps) if stamps else self.clock.now()
+        readings = self._readings or self._read_all()
+        proprio, pose = [], []
+        for a in ARMS:
+            r = readings[a]
+            proprio.extend(r.q)
+            proprio.append(self.arms[a].gripper_opening_m())
+            pose.extend(r.T_world_tcp[:3, 3])
+            quat = matrix_to_quat(r.T_world_tcp[:3, :3])
+            pose.extend(quat if quat @ _QUAT_DOWN >= 0 else -quat)
+        obs[PROPRIO] = np.array(proprio, np.float32)
+        obs[EE_POSE] = np.array(pose, np.float32)
+        obs[TCP_OFFSET] = obs[EE_POSE][7:10] - obs[EE_POSE][0:3]
+        return obs
+
+    def camera(self, name: str) -> CameraInfo:
+        if name not in self._infos:
+            from buds.errors import UnknownNameError
+
+            raise UnknownNameError("camera", name, self._infos)
+        return self._infos[name]
+
+    def workspace(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box both arms may reach (the intersection of their boxes): any point the loop commands."""
+        (l1, h1), (l2, h2) = self.L.box("left"), self.L.box("right")
+        return np.maximum(l1, l2), np.minimum(h1, h2)
+
+    def stabilizer_tcp(self) -> np.ndarray:
+        return self._read_all()[self.stab].T_world_tcp[:3, 3].copy()
+
+    # --- the one control step ---------------------------------------------------------------------------
+    def _fresh(self, readings: dict[str, ArmReading], obs_stamp: float | None) -> str:
+        """Empty when every input is fresh, else what is stale."""
+        now = self.clock.now()
+        for a, r in readings.items():
+            if not is_fresh(r.fresh_at_s, now, self.L.max_state_age_s):
+                return f"{a} arm state"
+        for name, frame in self._frames().items():
+            if frame is None or not is_fresh(frame.stamp_s, now, self.L.max_frame_age_s):
+                return f"camera {name!r}"
+        if obs_stamp is not None and not is_fresh(obs_stamp, now, self.L.max_frame_age_s):
+            return "the observation the action was computed from"
+        return ""
+
+    def _hold(self, why: str) -> None:
+        now = self.clock.now()
+        if self._stale_since is None:
+            self._stale_since = now
+            log.warning("holding still: %s", why)
+        self.held_steps += 1
+        if now - self._stale_since > self.L.max_hold_s:
+            self.stop()
+            raise StaleDataError(
+                f"{why} stale for {now - self._stale_since:.2f} s (limits.max_hold_s={self.L.max_hold_s}); "
+                f"both arms stopped"
+            )
+
+    def _check_target(self, a: str, T: np.ndarray, reading: ArmReading) -> None:
+        name = f"{a} arm target"
+        check_finite(name, T)
+        ref = self.arms[a].last_target if self.arms[a].last_target is not None else reading.T_world_tcp
+        check_step(
+            name, T[:3, 3] - ref[:3, 3], rotation_angle(ref[:3, :3], T[:3, :3]), self.L.max_step_m, self.L.max_step_rad
+        )
+        check_speed(
+            f"{name} (commanded)",
+            np.linalg.norm(T[:3, 3] - reading.T_world_tcp[:3, 3]),
+            self.L.control_period_s,
+            self.L.max_speed_m_s,
+        )
+        check_speed(
+            f"{a} arm (measured)",
+            reading.speed_m_s * self.L.control_period_s,
+            self.L.control_period_s,
+            self.L.max_speed_m_s,
+        )
+        check_workspace(name, T[:3, 3], *self.L.box(a))
+
+    def _check_distance(self, targets: dict[str, np.ndarray], readings: dict[str, ArmReading]) -> None:
+        now_sk, next_sk = {}, {}
+        for a, arm in self.arms.items():
+            q = readings[a].q
+            now_sk[a] = arm.skeleton_at(q)
+            if a in targets:
+                q_next = arm.ik(targets[a], q)
+                if q_next is None:
+                    raise SafetyError(f"{a} arm target {np.round(targets[a][:3, 3], 3).tolist()} m has no IK solution")
+                next_sk[a] = arm.skeleton_at(q_next)
+            else:
+                next_sk[a] = now_sk[a]
+        from buds.real.kinematics import skeleton_distance
+
+        before = skeleton_distance(now_sk["left"], now_sk["right"])
+        after = skeleton_distance(next_sk["left"], next_sk["right"])
+        if after < before:  # moving apart is always allowed (a cell started too close can be backed out of)
+            check_arm_distance(next_sk["left"], next_sk["right"], self.L.min_arm_distance_m)
+
+    @_records_safety
+    def _step(self, plan, grippers: dict[str, bool] | None = None, obs_stamp: float | None = None) -> bool:
+        """One control step. ``plan(readings) -> {arm: T_world_tcp}`` computes the targets from this step's
+        measured state; ``grippers`` closes (True) or opens arms' grippers. Returns False when the step held.
+
+        Raises:
+            ProtectiveStopError, StaleDataError, ConnectionLostError, SafetyError: the run must end.
+        """
+        t0 = self.clock.now()
+        self.steps += 1
+        try:
+            for arm in self.arms.values():
+                arm.check_safety()
+            readings = self._read_all()
+            stale = self._fresh(readings, obs_stamp)
+            if stale:
+                self._hold(stale)
+                self._kick()
+                return self._wait(t0, False)
+            self._stale_since = None
+            generations = {a: arm.generation for a, arm in self.arms.items()}
+            targets = {a: np.asarray(T, float) for a, T in plan(readings).items()}
+            for a, T in targets.items():
+                self._check_target(a, T, readings[a])
+            if targets:
+                self._check_distance(targets, readings)
+            for a, T in targets.items():
+                self.arms[a].servo(T, generations[a])
+            for a, closed in (grippers or {}).items():
+                self.arms[a].set_gripper(closed)
+            self._kick()
+        except LinkDown as exc:
+            log.warning("RTDE link down (%s): reconnecting; the step's commands are dropped", exc)
+            for arm in self.arms.values():
+                if not (arm.control.isConnected() and arm.receive.isConnected()):
+                    arm.reconnect()
+                    self.reconnects += 1
+            self.held_steps += 1
+            return self._wait(t0, False)
+        return self._wait(t0, True)
+
+    def _kick(self) -> None:
+        for arm in self.arms.values():
+            arm.kick()
+
+    def _wait(self, t0: float, moved: bool) -> bool:
+        self.clock.sleep(t0 + self.L.control_period_s - self.clock.now())
+        return moved
+
+    # --- motions ----------------------------------------------------------------------------------------
+    def _goal(self, point: np.ndarray) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.R_grasp, point
+        return T
+
+    def _move_to(self, goals: dict[str, np.ndarray], max_steps: int | None = None) -> bool:
+        """Step every arm in ``goals`` along a straight line to its goal pose (bounded steps); True on arrival."""
+        if max_steps is None:
+            dist = max(np.linalg.norm(g[:3, 3] - self._readings[a].T_world_tcp[:3, 3]) for a, g in goals.items())
+            max_steps = int(np.ceil(dist / self.L.max_step_m)) + 20
+
+        def plan(readings):
+            out = {}
+            for a, goal in goals.items():
+                ref = self.arms[a].last_target if self.arms[a].last_target is not None else readings[a].T_world_tcp
+                out[a] = step_towards(ref, goal, self.L.max_step_m, self.L.max_step_rad)
+            return out
+
+        for _ in range(max_steps):
+            if self.steps >= self.budget:
+                return False
+            if all(self._arrived(self._readings[a].T_world_tcp, g) for a, g in goals.items()):
+                return True
+            self._step(plan)
+        return all(self._arrived(self._read_all()[a].T_world_tcp, g) for a, g in goals.items())
+
+    @staticmethod
+    def _arrived(T: np.ndarray, goal: np.ndarray) -> bool:
+        return (
+            np.linalg.norm(T[:3, 3] - goal[:3, 3]) < ARRIVED_M and rotation_angle(T[:3, :3], goal[:3, :3]) < ARRIVED_RAD
+        )
+
+    def _gripper(self, arm: str, closed: bool) -> None:
+        self._step(lambda r: {}, grippers={arm: closed})
+        for _ in range(GRIPPER_STEPS - 1):
+            self._step(lambda r: {})
+
+    def _refuse(self, arm: str, point: np.ndarray) -> str:
+        """Why ``point`` (and its pre-grasp) must not be commanded to ``arm`` (empty: it may)."""
+        try:
+            check_finite(f"{arm} arm grasp point", point)
+            for p in (point, point + [0.0, 0.0, self.L.approach_height_m]):
+                check_workspace(f"{arm} arm grasp point", p, *self.L.box(arm))
+        except SafetyError as exc:
+            return str(exc)
+        return ""
+
+    def _grasp(self, arm: str, point_world: np.ndarray) -> MotionResult:
+        start, point = self.steps, np.asarray(point_world, float).reshape(-1)
+        reason = (
+            self._refuse(arm, point) if point.shape == (3,) else f"{arm} arm grasp point {point.tolist()} is not 3-D"
+        )
+        if reason:
+            log.warning("refused: %s", reason)
+            return MotionResult(False, 0, reason)
+        above = point + [0.0, 0.0, self.L.approach_height_m]
+        self._gripper(arm, False)
+        for target in (above, point):
+            if not self._move_to({arm: self._goal(target)}):
+                return MotionResult(
+                    False, self.steps - start, f"{arm} arm did not reach {np.round(target, 3).tolist()}"
+                )
+        self._gripper(arm, True)
+        ok = self.arms[arm].object_detected()
+        return MotionResult(ok, self.steps - start, "" if ok else "the gripper closed on nothing")
+
+    def _lift_and_home(self, arm: str) -> MotionResult:
+        start = self.steps
+        self._gripper(arm, False)
+        up = self._readings[arm].T_world_tcp.copy()
+        up[2, 3] = min(up[2, 3] + self.L.approach_height_m, self.L.box(arm)[1][2])
+        self._move_to({arm: up})
+        return MotionResult(True, self.steps - start)
+
+    # --- BimanualRobot ----------------------------------------------------------------------------------
+    def hold(self, point_world: np.ndarray) -> MotionResult:
+        return self._grasp(self.stab, point_world)
+
+    def release(self) -> MotionResult:
+        return self._lift_and_home(self.stab)
+
+    def move_stabilizer(self, dxyz: np.ndarray) -> None:
+        self._delta(self.stab, np.asarray(dxyz, float).reshape(-1)[:3], np.zeros(3))
+
+    def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
+        result = self._grasp(self.actor, point_world)
+        self._holding_tool = result.success
+        return result
+
+    def clear_view(self, role: str) -> MotionResult:
+        arm = {"actor": self.actor, "stabilizer": self.stab}[role]
+        if self.arms[arm].gripper_closed:
+            return MotionResult(True, 0, f"{role} holds something; not moved")
+        start = self.steps
+        from buds.real import kinematics
+
+        a = self.arms[arm]
+        home = a.T_world_base @ kinematics.tcp(np.asarray(a.config.home_q), a.T_flange_tcp)
+        ok = self._move_to({arm: home})
+        return MotionResult(ok, self.steps - start, "" if ok else "did not reach the home pose")
+
+    @_records_safety
+    def _delta(self, arm: str, dpos: np.ndarray, drot: np.ndarray, obs_stamp: float | None = None) -> None:
+        """One step of Δ position (m, world) and Δ rotation (axis-angle rad, world) for ``arm``, checked: a
+        non-finite or oversized delta raises before anything moves."""
+        name = f"{arm} arm action"
+        d = check_finite(name, np.concatenate([dpos, drot]))
+        check_step(name, d[:3], float(np.linalg.norm(d[3:])), self.L.max_step_m, self.L.max_step_rad)
+
+        def plan(readings):
+            ref = self.arms[arm].last_target if self.arms[arm].last_target is not None else readings[arm].T_world_tcp
+            T = ref.copy()
+            T[:3, 3] += d[:3]
+            T[:3, :3] = rotvec_to_matrix(d[3:]) @ ref[:3, :3]
+            return {arm: T}
+
+        self._step(plan, obs_stamp=obs_stamp)
+
+    @_records_safety
+    def act(self, action3: np.ndarray) -> None:
+        """The actor's policy action: Δxyz (m) or Δ(roll, pitch, yaw) (rad, world axes), per ``action_space``."""
+        a = np.asarray(action3, float).reshape(-1)
+        if a.shape != (3,):
+            raise SafetyError(f"actor action has shape {a.shape}; the policy must output 3 values")
+        zero = np.zeros(3)
+        dpos, drot = (a, zero) if self.config.action_space == "xyz" else (zero, a)
+        self._delta(self.actor, dpos, drot, obs_stamp=self._obs_stamp)
+
+    @_records_safety
+    def act_bimanual(self, action14: np.ndarray) -> None:
+        """Both arms, one step of the 14-D action (per arm Δxyz, Δrotvec, gripper > 0 closes), checked as one."""
+        a = check_finite("bimanual action", np.asarray(action14, float).reshape(-1))
+        if a.shape != (14,):
+            raise SafetyError(f"bimanual action has shape {a.shape}; expected (14,)")
+        for i, arm in enumerate(ARMS):
+            d = a[7 * i : 7 * i + 6]
+            check_step(f"{arm} arm action", d[:3], float(np.linalg.norm(d[3:])), self.L.max_step_m, self.L.max_step_rad)
+
+        def plan(readings):
+            out = {}
+            for i, arm in enumerate(ARMS):
+                ref = (
+                    self.arms[arm].last_target if self.arms[arm].last_target is not None else readings[arm].T_world_tcp
+                )
+                T = ref.copy()
+                T[:3, 3] += a[7 * i : 7 * i + 3]
+                T[:3, :3] = rotvec_to_matrix(a[7 * i + 3 : 7 * i + 6]) @ ref[:3, :3]
+                out[arm] = T
+            return out
+
+        self._step(
+            plan, grippers={arm: bool(a[7 * i + 6] > 0) for i, arm in enumerate(ARMS)}, obs_stamp=self._obs_stamp
+        )
+
+    def wait(self) -> None:
+        self._step(lambda r: {})
+
+    def actor_grasped(self) -> bool:
+        if self.config.actor_holds_tool:
+            return self._holding_tool
+        return self.arms[self.actor].gripper_closed and self.arms[self.actor].object_detected()
+
+    def actor_release_needed(self) -> bool:
+        return self.operator.release_requested()
+
+    def release_actor(self) -> MotionResult:
+        self._holding_tool = False
+        return self._lift_and_home(self.actor)
+
+    def is_done(self) -> bool:
+        return self.operator.done_requested()
+
+    def progress(self) -> float | None:
+        return None
+
+    def annotations(self) -> dict[str, Any]:
+        return {}
