@@ -24,6 +24,10 @@ COMMANDS = (
     "buds.cli.data",
     "buds.cli.train",
     "buds.cli.eval",
+    "buds.cli.calibrate",
+    "buds.cli.teleop",
+    "buds.cli.annotate",
+    "buds.cli.run_real",
 )
 
 

@@ -40,11 +40,17 @@ class ScriptedOperator:
 
 
 class KeyboardOperator:
-    """Lines typed into ``stream``: ``d`` = task done, ``r`` = the actor lets go (read in a daemon thread)."""
+    """Lines typed into ``stream``: ``d`` = task done, ``r`` = the actor lets go (read in a daemon thread that
+    starts at the first poll, so that the start-up checklist can read the terminal before it)."""
 
     def __init__(self, stream: TextIO):
         self._done, self._release = threading.Event(), threading.Event()
-        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+        self._stream, self._thread = stream, None
+
+    def _start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._read, args=(self._stream,), daemon=True)
+            self._thread.start()
 
     def _read(self, stream: TextIO) -> None:
         for line in stream:
@@ -55,9 +61,11 @@ class KeyboardOperator:
                 self._release.set()
 
     def done_requested(self) -> bool:
+        self._start()
         return self._done.is_set()
 
     def release_requested(self) -> bool:
+        self._start()
         if self._release.is_set():
             self._release.clear()
             return True
