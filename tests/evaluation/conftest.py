@@ -12,6 +12,7 @@ import pytest
 from buds.models.bc_rnn import BCRNN, BCRNNConfig
 from buds.models.classifier import ClassifierConfig, RestabClassifier
 from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet
+from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
 from buds.sim.workcell import TaskXml
@@ -69,23 +70,23 @@ class ProbeBox(Task):
         box = env.data.xpos[self.box_body]
         return np.linalg.norm(pts[:, :2] - box[:2], axis=1) < 0.02
 
-    def oracle(self, env) -> dict:
+    def oracle(self, env) -> Oracle:
         box = env.data.xpos[self.box_body].copy()
         px, _ = env.camera(self.keypoint_camera).project(box[None])
         tcp, _ = env.tcp_pose(self.stabilizer_arm)
-        return {
-            "stabilize_point_world": box,
-            "stabilize_point_px": px[0],
-            "poor_point_world": box + np.array([0.0, 0.2, 0.0]),
-            "restabilize_needed": bool(self._half and not self._released),
-            "actor_grasp_world": box,
-            "actor_grasp_px": px[0],
-            "actor_grasped": True,
-            "stabilizer_grasped": self._held(env),
-            "stabilizer_in_region": bool(self._held(env) and self.in_stabilize_region(env, tcp[None])[0]),
-            "subtask": 0,
-            "actor_release": False,
-        }
+        return Oracle(
+            stabilize_point_world=box,
+            stabilize_point_px=px[0],
+            poor_point_world=box + np.array([0.0, 0.2, 0.0]),
+            restabilize_needed=bool(self._half and not self._released),
+            actor_grasp_world=box,
+            actor_grasp_px=px[0],
+            actor_grasped=True,
+            stabilizer_grasped=self._held(env),
+            stabilizer_in_region=bool(self._held(env) and self.in_stabilize_region(env, tcp[None])[0]),
+            subtask=0,
+            actor_release=False,
+        )
 
     def make_actor_expert(self, rng: np.random.Generator, noise: float = 0.0) -> DescendExpert:
         return DescendExpert(rng, noise)

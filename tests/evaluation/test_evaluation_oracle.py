@@ -35,9 +35,9 @@ def test_sim_adapter_annotations_and_refusal_off_the_table():
     ann = robot.annotations()
     assert set(ann) >= {"restabilize_needed", "stabilizer_in_region", "progress"}
     assert robot.budget == 20 and robot.actor_grasped() and not robot.actor_release_needed()
-    box_px = env.task.oracle(env)["stabilize_point_px"]
+    box_px = env.task.oracle(env).stabilize_point_px
     point = resolve_point(robot, KeypointPrediction(box_px, "overhead"), obs)
-    assert np.linalg.norm(point[:2] - env.task.oracle(env)["stabilize_point_world"][:2]) < 0.01
+    assert np.linalg.norm(point[:2] - env.task.oracle(env).stabilize_point_world[:2]) < 0.01
     with pytest.raises(KeypointRefused, match="outside the workspace"):
         resolve_point(robot, KeypointPrediction(np.array([0.5, 0.5]), "overhead"), obs)  # the floor
     env.close()

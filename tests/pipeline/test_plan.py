@@ -27,3 +27,11 @@ def test_rows_follow_the_tasks_starts_and_tags():
     assert "no-restable" not in marker and "buds-40demo" in marker
     with pytest.raises(UnknownNameError, match="pepper_grinder"):
         rows_for("workcell")  # registered, but not a benchmark task
+
+
+def test_chosen_methods_collect_and_train_only_what_they_load():
+    assert set(models_for("marker_cap", ("buds",))) == {"keypoint", "grasp", "restab", "acting"}
+    assert set(datasets_for("marker_cap", ("buds",))) == {"keypoint", "grasp", "restab", "acting_40"}
+    assert set(models_for("cut_vegetable", ("buds-40demo",))) == {"keypoint", "restab", "acting_40"}
+    assert models_for("marker_cap", ("oracle",)) == {} and datasets_for("marker_cap", ("oracle",)) == {}
+    assert set(models_for("marker_cap", ("monolithic",))) == {"monolithic"}

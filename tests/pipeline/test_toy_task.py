@@ -79,11 +79,13 @@ def test_reproduce_tiny_and_the_report_derive_from_the_registry(toy, tmp_path):
 
     out = tmp_path / "rep"
     config = ReproduceConfig(
-        tasks=(toy,), preset="tiny", out=out, workers=1, videos=False, only_methods=("oracle",), progress=False
+        tasks=(toy,), preset="tiny", out=out, workers=1, videos=False, only_methods=("oracle", "buds"), progress=False
     )
     results = run(config)
     rows = {(r["method"], r["start"]) for r in results["rows"]}
-    assert rows == {("oracle", "near"), ("oracle", "far")}  # one row per start condition, from the task
+    assert rows == {(m, s) for m in ("oracle", "buds") for s in ("near", "far")}  # a row per start, from the task
+    trained = {p.name for p in (out / "models" / toy).iterdir() if (p / "model.safetensors").exists()}
+    assert trained == {"keypoint", "grasp", "restab", "acting"}  # what BUDS loads, nothing else
     assert results["versions"]["mujoco"] and results["versions"]["buds_commit"]
     report = (out / "report.md").read_text()
     assert "| Toy Markers (Near) |" in report and "| Toy Markers (Far) |" in report

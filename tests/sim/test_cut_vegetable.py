@@ -75,7 +75,7 @@ def test_variants_differ_in_dynamics_and_appearance():
         env = BudsEnv("cut_vegetable", variant=v, cameras=(), depth=False)
         env.reset(seed=0)
         masses.append(float(env.model.body_mass[env.task._body].sum()))
-        assert env.task.oracle(env)["stabilizer_in_region"] is False
+        assert env.task.oracle(env).stabilizer_in_region is False
         env.close()
     np.testing.assert_allclose(masses, [s.mass_kg for s in specs], rtol=1e-4)
 
@@ -85,9 +85,9 @@ def test_oracle_points_and_region():
     env.reset(seed=2)
     task: CutVegetable = env.task
     o = task.oracle(env)
-    inside = task.in_stabilize_region(env, np.stack([o["stabilize_point_world"], o["poor_point_world"]]))
+    inside = task.in_stabilize_region(env, np.stack([o.stabilize_point_world, o.poor_point_world]))
     assert inside.tolist() == [True, False]
-    assert o["restabilize_needed"] is False and o["actor_grasped"] is True and o["subtask"] == 0
-    u, v = o["stabilize_point_px"]
+    assert o.restabilize_needed is False and o.actor_grasped is True and o.subtask == 0
+    u, v = o.stabilize_point_px
     assert 0 <= u < env.width and 0 <= v < env.height
     env.close()

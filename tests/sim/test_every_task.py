@@ -8,9 +8,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from buds.sim.env import BudsEnv
+from buds.sim.oracle import Oracle
 from buds.sim.registration import env_ids
 from buds.sim.scripted import CONDITIONS, run_scripted_episode
-from buds.sim.task import ORACLE_KEYS, make_task, task_names
+from buds.sim.task import make_task, task_names
 
 TASKS = task_names("benchmark")
 
@@ -25,12 +26,12 @@ def test_task_steps_and_keeps_the_oracle_contract(name):
     obs, info = env.reset(seed=0)
     assert obs in env.observation_space
     oracle = info["oracle"]
-    assert set(ORACLE_KEYS) <= set(oracle), set(ORACLE_KEYS) - set(oracle)
-    assert np.asarray(oracle["stabilize_point_world"]).shape == (3,)
-    u, v = oracle["stabilize_point_px"]
+    assert isinstance(oracle, Oracle)
+    assert oracle.stabilize_point_world.shape == (3,) and oracle.actor_grasp_px.shape == (2,)
+    u, v = oracle.stabilize_point_px
     assert 0 <= u < 80 and 0 <= v < 60, "the stabilizing point is in the keypoint camera's view"
-    assert env.task.in_stabilize_region(env, np.asarray(oracle["stabilize_point_world"])[None])[0]
-    assert not env.task.in_stabilize_region(env, np.asarray(oracle["poor_point_world"])[None])[0]
+    assert env.task.in_stabilize_region(env, np.asarray(oracle.stabilize_point_world)[None])[0]
+    assert not env.task.in_stabilize_region(env, np.asarray(oracle.poor_point_world)[None])[0]
     assert env.task.policy_cameras and env.task.actor_space in ("xyz", "rpy") and env_camera == env.task.keypoint_camera
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(np.zeros(14, np.float32))

@@ -40,7 +40,7 @@ def test_unpinned_jacket_drags_with_the_slider():
     task: JacketZip = env.task
     roles = Roles(env)
     roles.park(roles.stabilizer)
-    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     hem0 = env.data.xpos[task._track[0]].copy()
     _pull(env, roles, 30)
     drag = np.linalg.norm(env.data.xpos[task._track[0]] - hem0)
@@ -54,9 +54,9 @@ def test_pinned_next_to_the_slider_it_zips():
     env.reset(seed=0)
     task: JacketZip = env.task
     roles = Roles(env)
-    assert roles.hold(task.oracle(env)["stabilize_point_world"]).success
-    assert task.oracle(env)["stabilizer_in_region"]
-    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    assert roles.hold(task.oracle(env).stabilize_point_world).success
+    assert task.oracle(env).stabilizer_in_region
+    assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     hem0 = env.data.xpos[task._track[0]].copy()
     _pull(env, roles, 30)
     drag = np.linalg.norm(env.data.xpos[task._track[0]] - hem0)
@@ -90,9 +90,9 @@ def test_every_variant_builds_and_resets(variant):
     env = _env(variant, start="occluded" if variant == "hard" else "clean")
     env.reset(seed=0)
     o = env.task.oracle(env)
-    assert o["subtask"] == 0 and not o["restabilize_needed"]
-    assert env.task.in_stabilize_region(env, o["stabilize_point_world"][None])[0]
-    assert not env.task.in_stabilize_region(env, o["poor_point_world"][None])[0]
+    assert o.subtask == 0 and not o.restabilize_needed
+    assert env.task.in_stabilize_region(env, o.stabilize_point_world[None])[0]
+    assert not env.task.in_stabilize_region(env, o.poor_point_world[None])[0]
     env.close()
 
 
@@ -158,7 +158,7 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
         if phase == "stabilize" and len(seen) < 3:
             cam, oracle = env.camera("overhead"), env.task.oracle(env)
             _, depth = env.render_camera("overhead", depth=True)
-            u, v = (int(x) for x in oracle["stabilize_point_px"])
+            u, v = (int(x) for x in oracle.stabilize_point_px)
             seen.append((cam.deproject(np.array([[u + 0.5, v + 0.5]]), depth[v, u : u + 1])[0], oracle))
 
     roles.phase_listeners.append(listen)
@@ -171,7 +171,7 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
     for point, oracle in restabs:
         assert point[2] > 0.1  # the depth image saw the arm, far above the cloth
         fixed = robot._seen_point(point, "stabilizer")
-        assert np.linalg.norm(fixed[:2] - oracle["stabilize_point_world"][:2]) < 0.006  # from 1-4 cm
+        assert np.linalg.norm(fixed[:2] - oracle.stabilize_point_world[:2]) < 0.006  # from 1-4 cm
     np.testing.assert_array_equal(robot._seen_point(clean, "stabilizer"), clean)  # the first, clear view
     target = np.asarray(first["stabilize_point_world"], float)
     np.testing.assert_array_equal(robot._seen_point(target, "stabilizer"), target)  # oracle points pass

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from buds.sim.env import BudsEnv
+from buds.sim.oracle import Oracle
 from buds.sim.scripted import run_scripted_episode
-from buds.sim.task import ORACLE_KEYS
 from buds.sim.tasks.marker_cap import VARIANTS, MarkerCap
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step; the actor moves at most 0.05 m, caps ride along at ≤ 6 mm
@@ -66,13 +66,12 @@ def test_oracle_contract():
     env = BudsEnv("marker_cap", cameras=(), depth=False)
     env.reset(seed=0)
     oracle = env.task.oracle(env)
-    for key in (*ORACLE_KEYS, "actor_release"):  # the shared contract plus this task's release flag
-        assert key in oracle
-    region = env.task.in_stabilize_region(env, np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]]))
+    assert isinstance(oracle, Oracle) and not oracle.actor_release
+    region = env.task.in_stabilize_region(env, np.stack([oracle.stabilize_point_world, oracle.poor_point_world]))
     assert region.tolist() == [True, False]
-    u, v = oracle["stabilize_point_px"]
+    u, v = oracle.stabilize_point_px
     assert 0 <= u < env.width and 0 <= v < env.height
-    assert oracle["subtask"] == 0 and not oracle["restabilize_needed"]
+    assert oracle.subtask == 0 and not oracle.restabilize_needed
     env.close()
 
 
@@ -96,8 +95,8 @@ def test_grasps_from_seen_surfaces_close_at_the_oracle_height():
     oracle = env.task.oracle(env)
     cam = env.camera("overhead")
     for key, role in (("stabilize_point", "stabilizer"), ("actor_grasp", "actor")):
-        surface = cam.deproject_pixel(oracle[f"{key}_px"], obs["overhead_depth"])
+        surface = cam.deproject_pixel(oracle.point(key)[1], obs["overhead_depth"])
         grasp = env.task.grasp_point_from_surface(surface, role)
-        assert abs(grasp[2] - oracle[f"{key}_world"][2]) < 5e-4, (key, grasp, oracle[f"{key}_world"])
-        assert np.linalg.norm(grasp[:2] - oracle[f"{key}_world"][:2]) < 0.003
+        assert abs(grasp[2] - oracle.point(key)[0][2]) < 5e-4, (key, grasp, oracle.point(key)[0])
+        assert np.linalg.norm(grasp[:2] - oracle.point(key)[0][:2]) < 0.003
     env.close()

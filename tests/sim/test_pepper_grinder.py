@@ -5,9 +5,9 @@ import pytest
 
 import buds  # noqa: F401  (registers the environments)
 from buds.sim.env import BudsEnv
+from buds.sim.oracle import Oracle
 from buds.sim.roles import Roles
 from buds.sim.scripted import run_scripted_episode
-from buds.sim.task import ORACLE_KEYS
 from buds.sim.tasks.pepper_grinder import GRINDERS, PepperGrinder
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -56,13 +56,13 @@ def test_a_grasp_at_the_seen_knob_top_closes_around_the_knob_middle():
             return
         oracle = env.task.oracle(env)
         rgb, depth = env.render_camera("overhead")
-        surface = env.camera("overhead").deproject_pixel(oracle["actor_grasp_px"], depth)
-        assert surface[2] - oracle["actor_grasp_world"][2] > 0.02  # the camera sees the top
+        surface = env.camera("overhead").deproject_pixel(oracle.actor_grasp_px, depth)
+        assert surface[2] - oracle.actor_grasp_world[2] > 0.02  # the camera sees the top
         grasp = env.task.grasp_point_from_surface(surface, "actor")
-        assert abs(grasp[2] - oracle["actor_grasp_world"][2]) < 0.004
-        assert np.linalg.norm(grasp[:2] - oracle["actor_grasp_world"][:2]) < 0.01  # about one overhead pixel
-        again = env.task.grasp_point_from_surface(oracle["actor_grasp_world"], "actor")
-        assert np.linalg.norm(again - oracle["actor_grasp_world"]) < 0.004
+        assert abs(grasp[2] - oracle.actor_grasp_world[2]) < 0.004
+        assert np.linalg.norm(grasp[:2] - oracle.actor_grasp_world[:2]) < 0.01  # about one overhead pixel
+        again = env.task.grasp_point_from_surface(oracle.actor_grasp_world, "actor")
+        assert np.linalg.norm(again - oracle.actor_grasp_world) < 0.004
         checked.append(phase)
 
     roles.phase_listeners.append(at_pregrasp)
@@ -83,7 +83,7 @@ def test_a_free_grinder_turns_with_its_top():
     task: PepperGrinder = env.task
     roles = Roles(env)
     roles.park(roles.stabilizer)
-    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     expert = task.make_actor_expert(np.random.default_rng(0))
     expert.reset(env)
     body_turn = hinge_turn = 0.0
@@ -105,8 +105,8 @@ def test_held_grinder_stays_put_while_the_top_turns():
     env.reset(seed=5)
     task: PepperGrinder = env.task
     roles = Roles(env)
-    assert roles.hold(task.oracle(env)["stabilize_point_world"]).success
-    assert roles.actor_grasp(task.oracle(env)["actor_grasp_world"]).success
+    assert roles.hold(task.oracle(env).stabilize_point_world).success
+    assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     expert = task.make_actor_expert(np.random.default_rng(0))
     expert.reset(env)
     start = env.data.xpos[task._body].copy()
@@ -125,16 +125,15 @@ def test_oracle_keys_and_region():
     env = _env()
     env.reset(seed=0)
     oracle = env.task.oracle(env)
-    for key in (*ORACLE_KEYS, "actor_release"):  # the shared contract plus this task's release flag
-        assert key in oracle, key
-    assert oracle["stabilizer_grasped"] and not oracle["actor_grasped"] and oracle["subtask"] == 0
-    points = np.stack([oracle["stabilize_point_world"], oracle["poor_point_world"]])
+    assert isinstance(oracle, Oracle) and not oracle.actor_release
+    assert oracle.stabilizer_grasped and not oracle.actor_grasped and oracle.subtask == 0
+    points = np.stack([oracle.stabilize_point_world, oracle.poor_point_world])
     assert env.task.in_stabilize_region(env, points).tolist() == [True, False]
     # The pixel oracle agrees with the overhead camera the renderer would use.
     cam = BudsEnv("pepper_grinder", cameras=("overhead",), depth=False)
     cam.reset(seed=0)
-    uv, _ = cam.camera("overhead").project(oracle["stabilize_point_world"])
-    np.testing.assert_allclose(uv[0], oracle["stabilize_point_px"], atol=1e-6)
+    uv, _ = cam.camera("overhead").project(oracle.stabilize_point_world)
+    np.testing.assert_allclose(uv[0], oracle.stabilize_point_px, atol=1e-6)
     cam.close()
     env.close()
 
@@ -172,7 +171,7 @@ def test_variants_differ_in_dynamics_and_look():
         hinge = env.model.joint("grinder/twist")
         assert hinge.frictionloss[0] == pytest.approx(spec.twist_friction_nm)
         assert env.model.geom("grinder/body").size[0] == pytest.approx(spec.body_radius)
-        assert env.task.oracle(env)["stabilizer_grasped"]
+        assert env.task.oracle(env).stabilizer_grasped
         env.close()
 
 

@@ -284,18 +284,22 @@ _SAME = ("task", "kind", "variant", "start", "image_size")  # settings a resumed
 
 
 def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
-    """(items in ``out``, the seed to go on from) after applying ``config``'s resume / overwrite rule."""
+    """(items kept in ``out``, the seed to go on from) after applying ``config``'s resume / overwrite rule.
+
+    A resume redoes the last seed in the file (its items were possibly cut short by a kill or by the previous
+    ``n``), so a collection resumed any number of times holds what one uninterrupted run would have.
+    """
     if not out.exists():
         return 0, config.first_seed
     if config.overwrite:
         out.unlink()
         return 0, config.first_seed
-    from buds.data.h5append import open_dataset
+    from buds.data.h5append import drop_units, open_dataset
 
     prefix, seed_attr = _ITEM[config.kind]
     with open_dataset(out) as f:
-        items = [g for name, g in f[keys.DATA].items() if name.startswith(prefix)]
-        seeds = [int(g.attrs.get(seed_attr, -1)) for g in items]
+        names = sorted((n for n in f[keys.DATA] if n.startswith(prefix)), key=lambda n: int(n[len(prefix) :]))
+        seeds = [int(f[keys.DATA][n].attrs.get(seed_attr, -1)) for n in names]
         try:
             stored = json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
         except (TypeError, ValueError):
@@ -306,7 +310,13 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
         raise ConfigError(f"{out}: cannot resume, it was collected with other settings ({detail})")
     if min(seeds, default=0) < 0:
         raise ConfigError(f"{out}: cannot resume, some items carry no seed (not written by `buds collect`)")
-    return len(items), max(max(seeds, default=config.first_seed - 1) + 1, config.first_seed)
+    if not seeds:
+        return 0, config.first_seed
+    if len(seeds) >= config.count:
+        return len(seeds), seeds[-1] + 1
+    keep = seeds.index(seeds[-1])  # items come in seed order: the last seed's are the trailing ones
+    drop_units(out, prefix, keep)
+    return keep, seeds[-1]
 
 
 def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):

@@ -49,16 +49,24 @@ MODELS = {
 }
 
 
-def datasets_for(task: str) -> dict[str, tuple[str, int]]:
-    """:data:`DATASETS` of ``task``: no ``grasp`` set when its actor holds its tool from the start (Cut Vegetable)."""
-    pregrasped = task_class(task).actor_pregrasped
-    return {k: v for k, v in DATASETS.items() if not (k == "grasp" and pregrasped)}
+def models_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str, str]]:
+    """:data:`MODELS` of ``task``: no ``grasp`` model when its actor holds its tool from the start (Cut Vegetable);
+    with ``methods``, only the models those methods load (:data:`buds.evaluation.methods.MODEL_PARTS`)."""
+    from buds.evaluation.methods import MODEL_PARTS, OPTIONAL_PARTS
+
+    models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
+    if methods:
+        needed = {part for m in methods for part in MODEL_PARTS[m]}
+        if needed & {"acting", "acting_40"}:  # an actor that may need to grasp first
+            needed |= set(OPTIONAL_PARTS)
+        models = {k: v for k, v in models.items() if k in needed}
+    return models
 
 
-def models_for(task: str) -> dict[str, tuple[str, str]]:
-    """:data:`MODELS` of ``task`` whose dataset it has."""
-    have = datasets_for(task)
-    return {k: v for k, v in MODELS.items() if v[1] in have or v[1] == "acting"}
+def datasets_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str, int]]:
+    """:data:`DATASETS` the models of :func:`models_for` train on (``acting`` is cut from ``acting_40``)."""
+    used = {dataset for _, dataset in models_for(task, methods).values()}
+    return {k: v for k, v in DATASETS.items() if k in used or (k == "acting_40" and "acting" in used)}
 
 
 @dataclass(frozen=True)

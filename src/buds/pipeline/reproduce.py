@@ -42,7 +42,8 @@ class ReproduceConfig:
         workers: parallel evaluation processes.
         width, height: camera image size.
         videos: write one rollout video per method and task.
-        only_rows: restrict evaluation to rows whose method is listed (empty: all rows).
+        only_methods: evaluate only the rows of these methods, and collect and train only what they load
+            (empty: every row, every model).
     """
 
     tasks: tuple[str, ...] = (DEFAULT_TASK,)
@@ -100,7 +101,7 @@ def collect_stage(config: ReproduceConfig, task: str) -> dict[str, Path]:
     folder = config.out / "data" / task
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for name, (kind, n) in datasets_for(task).items():
+    for name, (kind, n) in datasets_for(task, config.only_methods).items():
         path, done = folder / f"{name}.hdf5", folder / f"{name}.done"
         files[name] = path
         if done.exists():
@@ -121,6 +122,8 @@ def collect_stage(config: ReproduceConfig, task: str) -> dict[str, Path]:
         )
         summary["wall_s"] = time.perf_counter() - t0
         atomic_write_text(done, json.dumps(summary))
+    if "acting_40" not in files:  # no chosen method acts with a learned policy
+        return files
     acting, done = folder / "acting.hdf5", folder / "acting.done"
     files["acting"] = acting
     if not done.exists():
@@ -137,7 +140,7 @@ def train_stage(config: ReproduceConfig, task: str, files: dict[str, Path]) -> d
 
     folder = config.out / "models" / task
     out = {}
-    for name, (kind, dataset) in models_for(task).items():
+    for name, (kind, dataset) in models_for(task, config.only_methods).items():
         run_dir = folder / name
         out[name] = run_dir
         if (run_dir / "metrics.json").exists():

@@ -29,9 +29,8 @@ class OraclePoint:
         self.camera = env.task.keypoint_camera
 
     def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction:
-        o = self.env.task.oracle(self.env)
-        world = None if self.pixels_only else np.asarray(o[f"{self.key}_world"], float)
-        return KeypointPrediction(np.asarray(o[f"{self.key}_px"], float), self.camera, world)
+        world, px = self.env.task.oracle(self.env).point(self.key)
+        return KeypointPrediction(px, self.camera, None if self.pixels_only else world)
 
 
 class OracleStabilizePoint(OraclePoint):
@@ -55,7 +54,7 @@ class OracleRestab:
         self.env = env
 
     def probability(self, obs: dict[str, np.ndarray]) -> float:
-        return 1.0 if self.env.task.oracle(self.env).get("restabilize_needed") else 0.0
+        return 1.0 if self.env.task.oracle(self.env).restabilize_needed else 0.0
 
 
 class ExpertActing:

@@ -132,10 +132,12 @@ class SimRobot:
         self.roles.wait(1)
 
     def actor_grasped(self) -> bool:
-        return bool(self.env.task.oracle(self.env).get("actor_grasped", True))
+        oracle = self.env.task.oracle(self.env)
+        return oracle is None or oracle.actor_grasped
 
     def actor_release_needed(self) -> bool:
-        return bool(self.env.task.oracle(self.env).get("actor_release", False))
+        oracle = self.env.task.oracle(self.env)
+        return oracle is not None and oracle.actor_release
 
     def release_actor(self) -> MotionResult:
         """Open, lift and park, as :func:`~buds.sim.scripted.run_scripted_episode` does (a clear view next)."""
@@ -152,14 +154,7 @@ class SimRobot:
         return float(self.env.task.progress(self.env))
 
     def annotations(self) -> dict[str, Any]:
-        o = self.env.task.oracle(self.env)
-        out: dict[str, Any] = {k: _plain(o[k]) for k in ANNOTATION_KEYS if k in o}
+        oracle = self.env.task.oracle(self.env)
+        out: dict[str, Any] = {} if oracle is None else {k: getattr(oracle, k) for k in ANNOTATION_KEYS}
         out["progress"] = self.progress()
         return out
-
-
-def _plain(v: Any) -> Any:
-    """JSON-ready scalars (numpy bools and ints become Python ones)."""
-    if isinstance(v, np.generic):
-        return v.item()
-    return v

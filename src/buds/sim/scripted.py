@@ -19,6 +19,7 @@ import numpy as np
 
 from buds.errors import UnknownNameError
 from buds.sim.env import BudsEnv
+from buds.sim.oracle import Oracle
 from buds.sim.roles import Observer, Roles
 
 CONDITIONS = ("oracle", "none", "poor", "no_restab")
@@ -67,11 +68,11 @@ class EpisodeResult:
     events: list[str] = field(default_factory=list)
 
 
-def stabilize_point_for(condition: str, oracle: dict) -> np.ndarray | None:
+def stabilize_point_for(condition: str, oracle: Oracle) -> np.ndarray | None:
     if condition == "poor":
-        return np.asarray(oracle["poor_point_world"], float)
+        return oracle.poor_point_world
     if condition in ("oracle", "no_restab"):
-        return np.asarray(oracle["stabilize_point_world"], float)
+        return oracle.stabilize_point_world
     return None
 
 
@@ -109,7 +110,7 @@ def run_scripted_episode(
     overdue = 0
     while env.steps < max_steps and env.task.progress(env) < 1.0:
         oracle = env.task.oracle(env)
-        needed = bool(oracle.get("restabilize_needed"))
+        needed = oracle.restabilize_needed
         if (
             needed
             and late_restab is not None
@@ -127,18 +128,18 @@ def run_scripted_episode(
             if not held.success:
                 break
             continue
-        if oracle.get("actor_release"):
+        if oracle.actor_release:
             roles.set_gripper(roles.actor, False)
             roles.lift(roles.actor)
             roles.park(roles.actor)  # a clear view for the next keypoint and pre-grasp
             grasp_tries = 0
             continue
-        if not oracle.get("actor_grasped", True):
+        if not oracle.actor_grasped:
             if grasp_tries >= MAX_GRASP_TRIES:
                 result.events.append("actor grasp failed")
                 break
             grasp_tries += 1
-            grasped = roles.actor_grasp(np.asarray(oracle["actor_grasp_world"], float))
+            grasped = roles.actor_grasp(oracle.actor_grasp_world)
             if not grasped.success:
                 result.grasp_failures += 1
                 continue

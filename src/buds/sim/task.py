@@ -22,23 +22,11 @@ from buds.sim.workcell import R_DOWN, TaskXml
 
 if TYPE_CHECKING:
     from buds.sim.env import BudsEnv
+    from buds.sim.oracle import Oracle
 
 _REGISTRY: dict[str, type[Task]] = {}
 _imported: set[str] = set()
 TASK_MODULES_ENV = "BUDS_TASK_MODULES"
-# Keys every task's oracle provides (see Task.oracle).
-ORACLE_KEYS = (
-    "stabilize_point_world",
-    "stabilize_point_px",
-    "poor_point_world",
-    "restabilize_needed",
-    "actor_grasp_world",
-    "actor_grasp_px",
-    "actor_grasped",
-    "stabilizer_grasped",
-    "stabilizer_in_region",
-    "subtask",
-)
 # The pads reach 12 mm below the TCP: a top-down grasp lower than this would press them into the table.
 MIN_TOPDOWN_GRASP_Z_M = 0.014
 
@@ -206,17 +194,10 @@ class Task(abc.ABC):
     def progress(self, env: BudsEnv) -> float:
         """Fraction of the task completed, in [0, 1]."""
 
-    def oracle(self, env: BudsEnv) -> dict[str, Any]:
-        """Privileged simulator knowledge for labels and failure attribution.
-
-        Keys every task provides (world points (3,) in m, pixels (2,) in the keypoint camera):
-        ``stabilize_point_world`` / ``stabilize_point_px`` (the point to hold now), ``poor_point_world`` (a point
-        outside the valid region, e.g. the object's far end), ``restabilize_needed`` (bool: the current hold no
-        longer serves), ``actor_grasp_world`` / ``actor_grasp_px`` (where the actor grasps next),
-        ``actor_grasped``, ``stabilizer_grasped`` (bools), ``stabilizer_in_region`` (the held point is valid),
-        ``subtask`` (index of the current sub-goal: cut, marker, plate; 0 for Jacket Zip).
-        """
-        return {}
+    def oracle(self, env: BudsEnv) -> Oracle | None:
+        """Privileged simulator knowledge for labels and failure attribution (:class:`~buds.sim.oracle.Oracle`);
+        ``None`` for a scene without a task (the bare workcell)."""
+        return None
 
     def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
         """Bodies the closing gripper of ``arm`` takes hold of; default: bodies touching both pads."""

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
+from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
@@ -449,7 +450,7 @@ class CutVegetable(Task):
     def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
         return env.camera(self.keypoint_camera).project(points)[0]
 
-    def oracle(self, env: BudsEnv) -> dict[str, Any]:
+    def oracle(self, env: BudsEnv) -> Oracle:
         hold = self.point_at_arc(env, self.next_cut_arc() + HOLD_OFFSET_M)
         poor = self.point_at_arc(env, self.spec.length_m - POOR_FROM_END_M)
         cut_line = self.point_at_arc(env, self.next_cut_arc())
@@ -460,20 +461,20 @@ class CutVegetable(Task):
         blade_clear = tip[2] > BOARD_TOP_M + self.spec.height_m + BLADE_CLEAR_M
         done = len(self._cuts) >= N_CUTS
         px = self._overhead_px(env, np.stack([hold, cut_line]))
-        return {
-            "stabilize_point_world": hold,
-            "stabilize_point_px": px[0],
-            "poor_point_world": poor,
-            "restabilize_needed": bool(
+        return Oracle(
+            stabilize_point_world=hold,
+            stabilize_point_px=px[0],
+            poor_point_world=poor,
+            restabilize_needed=bool(
                 len(self._cuts) > self._hold_epoch and blade_clear and not done and not in_region
             ),
-            "actor_grasp_world": cut_line,
-            "actor_grasp_px": px[1],
-            "actor_grasped": True,
-            "stabilizer_grasped": held,
-            "stabilizer_in_region": in_region,
-            "subtask": min(len(self._cuts), N_CUTS - 1),
-        }
+            actor_grasp_world=cut_line,
+            actor_grasp_px=px[1],
+            actor_grasped=True,
+            stabilizer_grasped=held,
+            stabilizer_in_region=in_region,
+            subtask=min(len(self._cuts), N_CUTS - 1),
+        )
 
     # --- roles -------------------------------------------------------------------------------------------
     def stabilizer_grasp_rot(self) -> np.ndarray:

@@ -41,11 +41,12 @@ slippery cloth, stiffer zipper)}; ``start`` ∈ {clean, occluded} (occluded: a l
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import mujoco
 import numpy as np
 
+from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
@@ -407,7 +408,7 @@ class JacketZip(Task):
         hi = max(self._s - 0.01, 0.01)
         return (lat < 0.03) & inside & (sigma >= lo) & (sigma <= hi) & (pts[:, 2] < 0.05)
 
-    def oracle(self, env: BudsEnv) -> dict[str, Any]:
+    def oracle(self, env: BudsEnv) -> Oracle:
         s_pin = max(self._s - PIN_BELOW_M, 0.0)
         point = self._inset_point(env, self._track, s_pin, PIN_INSET_M)
         poor = self._inset_point(env, self._far, s_pin, PIN_INSET_M)
@@ -420,18 +421,18 @@ class JacketZip(Task):
         in_region = held and bool(self.in_stabilize_region(env, tcp[None])[0])
         held_s = self._track_coords(env, tcp[None])[0][0]
         restab = held and (self._s - held_s) > self.spec.restab_m and self.progress(env) < 1.0
-        return {
-            "stabilize_point_world": point,
-            "stabilize_point_px": uv[0],
-            "poor_point_world": poor,
-            "restabilize_needed": bool(restab),
-            "actor_grasp_world": grasp_pt,
-            "actor_grasp_px": uv[1],
-            "actor_grasped": "jz_slider" in env.grasp.held[self.actor_arm],
-            "stabilizer_grasped": held,
-            "stabilizer_in_region": in_region,
-            "subtask": 0,
-        }
+        return Oracle(
+            stabilize_point_world=point,
+            stabilize_point_px=uv[0],
+            poor_point_world=poor,
+            restabilize_needed=bool(restab),
+            actor_grasp_world=grasp_pt,
+            actor_grasp_px=uv[1],
+            actor_grasped="jz_slider" in env.grasp.held[self.actor_arm],
+            stabilizer_grasped=held,
+            stabilizer_in_region=in_region,
+            subtask=0,
+        )
 
     def make_actor_expert(self, rng: np.random.Generator, noise: float = 0.0) -> ActorExpert:
         return ZipperExpert(rng, noise)

@@ -19,11 +19,12 @@ puts the pads where the cap must go and blocks it. Parameters per variant are in
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
+from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import R_DOWN, TaskXml
@@ -369,7 +370,7 @@ class MarkerCap(Task):
     def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
         return env.camera(self.keypoint_camera).project(points)[0]
 
-    def oracle(self, env: BudsEnv) -> dict[str, Any]:
+    def oracle(self, env: BudsEnv) -> Oracle:
         data = env.data
         i = self.subtask()
         done = bool(self.seated.all())
@@ -380,21 +381,21 @@ class MarkerCap(Task):
         held_cap = self._held_index(env, self.actor_arm, self._cap_names)
         actor_holds_seated = held_cap is not None and bool(self.seated[held_cap])
         tcp, _ = env.tcp_pose(self.stabilizer_arm)
-        return {
-            "stabilize_point_world": stab,
-            "stabilize_point_px": px[0],
-            "poor_point_world": self.poor_point(data, i),
-            "restabilize_needed": bool(
+        return Oracle(
+            stabilize_point_world=stab,
+            stabilize_point_px=px[0],
+            poor_point_world=self.poor_point(data, i),
+            restabilize_needed=bool(
                 not done and held_marker is not None and held_marker != i and not actor_holds_seated
             ),
-            "actor_grasp_world": grasp,
-            "actor_grasp_px": px[1],
-            "actor_grasped": bool(held_cap == i and not self.seated[i]),
-            "stabilizer_grasped": held_marker is not None,
-            "stabilizer_in_region": bool(held_marker == i and self.in_stabilize_region(env, tcp[None])[0]),
-            "subtask": i,
-            "actor_release": actor_holds_seated,
-        }
+            actor_grasp_world=grasp,
+            actor_grasp_px=px[1],
+            actor_grasped=bool(held_cap == i and not self.seated[i]),
+            stabilizer_grasped=held_marker is not None,
+            stabilizer_in_region=bool(held_marker == i and self.in_stabilize_region(env, tcp[None])[0]),
+            subtask=i,
+            actor_release=actor_holds_seated,
+        )
 
 
 class MarkerCapExpert(ActorExpert):

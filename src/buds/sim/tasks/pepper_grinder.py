@@ -10,13 +10,14 @@ nothing holds turns along with the top (the table resists ≈ 0.03 N·m) and gri
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numpy as np
 
 from buds.sim.controller import MAX_DROT_RAD
 from buds.sim.ik import ArmKinematics
+from buds.sim.oracle import Oracle
 from buds.sim.rotations import slerp_matrix
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import PaperFigures, Task, register_task
@@ -275,7 +276,7 @@ class PepperGrinder(Task):
         return env.data.xpos[self._top] + R[:, 2] * (self.spec.knob_height / 2)
 
     # --- oracles -----------------------------------------------------------------------------------------
-    def oracle(self, env: BudsEnv) -> dict[str, Any]:
+    def oracle(self, env: BudsEnv) -> Oracle:
         k = min(self._next, self.num_subtasks - 1)
         stab = self.plate_point(k)
         poor = self.plate_point((k + 2) % self.num_subtasks)  # the wrong plate: grinding there does not count
@@ -285,19 +286,19 @@ class PepperGrinder(Task):
         actor_grasped = self._actor_grasped(env)
         stab_grasped = "grinder" in env.grasp.held[self.stabilizer_arm]
         over_next = self._next < self.num_subtasks and self._over_plate(env, self._next)
-        return {
-            "stabilize_point_world": stab,
-            "stabilize_point_px": px[0],
-            "poor_point_world": poor,
-            "restabilize_needed": bool(0 < self._next < self.num_subtasks and not over_next),
-            "actor_grasp_world": grasp,
-            "actor_grasp_px": px[1],
-            "actor_grasped": actor_grasped,
-            "stabilizer_grasped": stab_grasped,
-            "stabilizer_in_region": bool(stab_grasped and over_next),
-            "subtask": k,
-            "actor_release": bool(self._release_pending and actor_grasped),
-        }
+        return Oracle(
+            stabilize_point_world=stab,
+            stabilize_point_px=px[0],
+            poor_point_world=poor,
+            restabilize_needed=bool(0 < self._next < self.num_subtasks and not over_next),
+            actor_grasp_world=grasp,
+            actor_grasp_px=px[1],
+            actor_grasped=actor_grasped,
+            stabilizer_grasped=stab_grasped,
+            stabilizer_in_region=bool(stab_grasped and over_next),
+            subtask=k,
+            actor_release=bool(self._release_pending and actor_grasped),
+        )
 
     def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points_world, float))
