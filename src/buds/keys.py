@@ -10,7 +10,6 @@ TCP_OFFSET = (
 
 CAMERAS = ("overhead", "side", "wrist")
 ARMS = ("left", "right")
-ROLES = ("stabilizer", "actor")
 
 
 def image_key(camera: str) -> str:

@@ -13,9 +13,5 @@ COLLECT_SEED_BASE = {
     "bimanual": 50_000,
     "keypoint_heldout": 60_000,  # held-out images for the keypoint benchmark
 }
-EVAL_SEED_BASE = 100_000
+EVAL_SEED_BASE = 100_000  # evaluation seeds: buds.evaluation.seeds
 
-
-def eval_seed(trial: int, offset: int = 0) -> int:
-    """Seed of evaluation trial ``trial`` (disjoint from every training seed)."""
-    return EVAL_SEED_BASE + offset + trial

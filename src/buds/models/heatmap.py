@@ -1,6 +1,6 @@
 """Keypoint heatmap model (f^k and f^g): ResNet encoder + upsampling decoder -> one heatmap at input size.
 
-Pixel convention (DESIGN §4): a keypoint (u, v) has its origin at the top-left pixel's corner, so pixel
+Pixel convention (docs/architecture.md, Conventions): a keypoint (u, v) has its origin at the top-left pixel's corner, so pixel
 (row i, column j) has its centre at (j + 0.5, i + 0.5). Targets are Gaussians with sigma = 8 px at 640 px
 width, scaled with width; the loss is binary cross-entropy; the keypoint is the heatmap's peak refined to
 sub-pixel precision.

@@ -18,7 +18,7 @@ class KeypointPrediction:
     """A predicted point: a pixel ``(u, v)`` of ``camera`` and, from oracles only, the world point itself.
 
     Attributes:
-        px: (2,) pixel (u, v), origin at the top-left pixel's corner (DESIGN §4).
+        px: (2,) pixel (u, v), origin at the top-left pixel's corner (docs/architecture.md, Conventions).
         camera: the camera the pixel belongs to.
         point_world: (3,) world point (m) when the source knows it (oracles); ``None``: deproject ``px``.
     """
@@ -51,6 +51,44 @@ class Policy(Protocol):
     def reset(self) -> None: ...
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray: ...
+
+
+class PolicyWrapper:
+    """A trained policy network at run time: the run-time state (an LSTM state, an action queue) lives here,
+    never in the network, so one network can drive several wrappers and a checkpoint holds no episode state.
+
+    Subclasses implement :meth:`reset` and :meth:`full_action`; :meth:`act` keeps the entries ``dims``.
+    Loaders build a wrapper with :meth:`from_trained`, which a subclass overrides to read run-time settings
+    from the training config stored beside the weights.
+
+    Attributes:
+        net: the policy network (``net.config`` has ``cameras`` and ``action_dim``).
+        dims: indices of the action kept (``None``: all), e.g. a BC-Stabilizer's Δxyz out of 14-D actions.
+        cameras: the cameras the network reads (``<camera>_rgb`` observation keys).
+        action_dim: the network's full action dimension.
+    """
+
+    def __init__(self, net, dims: slice | None = None):
+        self.net, self.dims = net, dims
+        self.cameras = tuple(net.config.cameras)
+        self.action_dim = int(net.config.action_dim)
+
+    @classmethod
+    def from_trained(cls, net, train_config, dims: slice | None = None) -> PolicyWrapper:
+        """The wrapper of a loaded network ``net`` trained with ``train_config`` (a ``PolicyTrainConfig``)."""
+        return cls(net, dims)
+
+    def reset(self) -> None:
+        """Forget the run-time state (the loop calls it at the start of every segment)."""
+        raise NotImplementedError
+
+    def full_action(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The network's whole action (action_dim,) float32 for this step; advances the run-time state."""
+        raise NotImplementedError
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        a = self.full_action(obs)
+        return a if self.dims is None else a[self.dims]
 
 
 @runtime_checkable

@@ -2,7 +2,7 @@
 
 Depth is aligned to colour (``rs.align``) and scaled to metres with the device's depth scale; intrinsics come
 from the colour stream. librealsense puts integer pixel coordinates at pixel *centres*; this project puts the
-origin at the top-left pixel's *corner* (DESIGN §4), so the principal point moves by half a pixel.
+origin at the top-left pixel's *corner* (docs/architecture.md, Conventions), so the principal point moves by half a pixel.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Pinhole cameras: intrinsics, extrinsics (OpenCV convention) and pixel ↔ world mapping.
 
-Conventions (DESIGN §4): a pixel ``(u, v)`` has its origin at the top-left pixel's *corner*, u to the right, so
+Conventions (docs/architecture.md): a pixel ``(u, v)`` has its origin at the top-left pixel's *corner*, u to the right, so
 the centre of pixel ``(i, j)`` (row i, column j) is ``(j + 0.5, i + 0.5)``. ``T_world_cam`` maps camera
 coordinates (x right, y down, z forward) to world coordinates. Depth is the z coordinate in the camera frame
 (metres), 0 where invalid.

@@ -21,8 +21,8 @@ from buds.errors import ConfigError, UnknownNameError
 from buds.sim.workcell import R_DOWN, TaskXml
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
     from buds.sim.oracle import Oracle
+    from buds.sim.scene import Scene
 
 _REGISTRY: dict[str, type[Task]] = {}
 _imported: set[str] = set()
@@ -176,30 +176,30 @@ class Task(abc.ABC):
         """Resolve names to ids once, after compilation (no name look-ups in ``step``)."""
 
     # --- episode -----------------------------------------------------------------------------------------
-    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: Scene, rng: np.random.Generator) -> None:
         """Randomise the objects (write ``env.data.qpos``; the env calls ``mj_forward`` after)."""
 
-    def after_reset(self, env: BudsEnv) -> None:
+    def after_reset(self, env: Scene) -> None:
         """Called once the scene has settled after ``reset`` (e.g. to pre-grasp a tool)."""
 
-    def on_substep(self, env: BudsEnv) -> None:
+    def on_substep(self, env: Scene) -> None:
         """Called after every physics step when ``needs_substep`` is true (events that need 2 ms resolution)."""
 
     needs_substep: ClassVar[bool] = False
 
-    def on_control_step(self, env: BudsEnv) -> None:
+    def on_control_step(self, env: Scene) -> None:
         """Called after every 10 Hz control step: detect task events from contact and motion."""
 
     @abc.abstractmethod
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         """Fraction of the task completed, in [0, 1]."""
 
-    def oracle(self, env: BudsEnv) -> Oracle | None:
+    def oracle(self, env: Scene) -> Oracle | None:
         """Privileged simulator knowledge for labels and failure attribution (:class:`~buds.sim.oracle.Oracle`);
         ``None`` for a scene without a task (the bare workcell)."""
         return None
 
-    def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
+    def select_grasp(self, env: Scene, arm: str, touching: set[str]) -> list[str]:
         """Bodies the closing gripper of ``arm`` takes hold of; default: bodies touching both pads."""
         return sorted(touching)
 
@@ -260,7 +260,7 @@ class Task(abc.ABC):
         raise NotImplementedError(f"task {self.name!r} has no scripted actor")
 
     # --- oracles -----------------------------------------------------------------------------------------
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def in_stabilize_region(self, env: Scene, points_world: np.ndarray) -> np.ndarray:
         """Whether world points (N, 3) lie in the valid stabilizing region now; returns bool (N,)."""
         return np.zeros(len(np.atleast_2d(points_world)), dtype=bool)
 

@@ -14,7 +14,7 @@ from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
+    from buds.sim.scene import Scene
 
 PITCH_M = 0.005  # slice pitch along the vegetable: cuts can only fall in the gaps between slices
 GAP_M = 0.001  # gap between the collision boxes of neighbouring slices (the visuals touch)
@@ -38,7 +38,7 @@ REGION_M = (0.0125, 0.026)  # valid hold centres, distance from the next cut lin
 BLADE_CLEAR_M = 0.05  # blade lifted this far above the vegetable: safe to restabilize
 SPAWN_X = (-0.03, 0.03)  # vegetable centre
 SPAWN_Y = (0.50, 0.58)
-# Light slices (≈1 g) need near-hard contacts, or the pads squeeze straight through them (DESIGN §3); the
+# Light slices (≈1 g) need near-hard contacts, or the pads squeeze straight through them (docs/simulation.md); the
 # priority makes these parameters win in the vegetable's contacts with the pads; the board (priority 2) sets the
 # vegetable-board friction per variant, and the low friction here keeps opening pads from dragging the vegetable.
 # contype 4 / conaffinity 5: the vegetable touches the board, table, pads and itself but not the knife, which cuts
@@ -295,7 +295,7 @@ class CutVegetable(Task):
             )
 
     # --- episode -----------------------------------------------------------------------------------------
-    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: Scene, rng: np.random.Generator) -> None:
         cx = rng.uniform(*SPAWN_X)
         cy = rng.uniform(*SPAWN_Y)
         for k, adr in enumerate(self._qadr):
@@ -311,7 +311,7 @@ class CutVegetable(Task):
 
     needs_substep = True
 
-    def on_substep(self, env: BudsEnv) -> None:
+    def on_substep(self, env: Scene) -> None:
         """Cutting resistance: the blade moving through the flesh drags it along (viscous, ∝ depth in the flesh).
 
         The knife does not collide with the vegetable; instead, while its tip is inside a slice pair's flesh,
@@ -364,7 +364,7 @@ class CutVegetable(Task):
         point = pos[k] + R @ np.array([local[0], 0.0, h / 2])
         return gap, float(np.clip((h - local[2]) / h, 0.0, 1.0)), point
 
-    def on_control_step(self, env: BudsEnv) -> None:
+    def on_control_step(self, env: Scene) -> None:
         d = env.data
         held = bool(env.grasp.held[self.stabilizer_arm])
         if held and not self._was_held:
@@ -412,14 +412,14 @@ class CutVegetable(Task):
         """Cuts so far: (gap index, good, motion of the vegetable next to the cut in m, twist in rad)."""
         return list(self._cuts)
 
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         return sum(good for _, good, _, _ in self._cuts[:N_CUTS]) / N_CUTS
 
     def next_cut_arc(self) -> float:
         """Arc (m from the actor's end of the vegetable) of the next cut line."""
         return (self._frontier + 1) * PITCH_M + self.spec.piece_m
 
-    def point_at_arc(self, env: BudsEnv, arc_m: float, z_local: float | None = None) -> np.ndarray:
+    def point_at_arc(self, env: Scene, arc_m: float, z_local: float | None = None) -> np.ndarray:
         """World point on the vegetable's centre line at ``arc_m`` from its actor end, on the cut face."""
         if arc_m < N_FINE * PITCH_M:
             k = max(int(arc_m / PITCH_M), 0)
@@ -430,7 +430,7 @@ class CutVegetable(Task):
         b = self._body[k]
         return env.data.xpos[b] + env.data.xmat[b].reshape(3, 3) @ local
 
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def in_stabilize_region(self, env: Scene, points_world: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points_world, float))
         s_cut = self.next_cut_arc()
         lo, hi = s_cut + REGION_M[0], s_cut + REGION_M[1]
@@ -447,14 +447,14 @@ class CutVegetable(Task):
         ok &= pts[:, 2] <= BOARD_TOP_M + self.spec.height_m + 0.01
         return ok
 
-    def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
+    def _overhead_px(self, env: Scene, points: np.ndarray) -> np.ndarray:
         return env.camera(self.keypoint_camera).project(points)[0]
 
-    def oracle(self, env: BudsEnv) -> Oracle:
+    def oracle(self, env: Scene) -> Oracle:
         hold = self.point_at_arc(env, self.next_cut_arc() + HOLD_OFFSET_M)
         poor = self.point_at_arc(env, self.spec.length_m - POOR_FROM_END_M)
         cut_line = self.point_at_arc(env, self.next_cut_arc())
-        tcp = env.data.site_xpos[env._tcp[self.stabilizer_arm]]
+        tcp = env.tcp_pose(self.stabilizer_arm)[0]
         held = bool(env.grasp.held[self.stabilizer_arm])
         in_region = held and bool(self.in_stabilize_region(env, tcp[None])[0])
         tip = env.data.site_xpos[self._tip]
@@ -511,10 +511,10 @@ class CutExpert(ActorExpert):
         self._n_cuts = 0
         self._lift_goal: np.ndarray | None = None
 
-    def reset(self, env: BudsEnv) -> None:
+    def reset(self, env: Scene) -> None:
         self._phase = "approach"
 
-    def action(self, env: BudsEnv) -> np.ndarray:
+    def action(self, env: Scene) -> np.ndarray:
         task: CutVegetable = env.task  # type: ignore[assignment]
         arm = task.actor_arm
         tip = env.data.site_xpos[task._tip].copy()

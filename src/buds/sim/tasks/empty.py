@@ -8,7 +8,7 @@ from buds.sim.task import Task, register_task
 from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
+    from buds.sim.scene import Scene
 
 
 @register_task("workcell")
@@ -21,5 +21,5 @@ class EmptyTable(Task):
     def xml(self) -> TaskXml:
         return TaskXml()
 
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         return 0.0

@@ -52,7 +52,7 @@ from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import TaskXml
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
+    from buds.sim.scene import Scene
 
 NX, NY = 6, 10  # cloth vertices across (x) and along the zipper (y)
 GRASP_RADIUS_M = 0.025  # the stabilizer's closed gripper pins the vertices this close to its TCP (horizontally)
@@ -229,7 +229,7 @@ class JacketZip(Task):
         self._pin_body = np.array(self._pin_body)
 
     # --- episode -----------------------------------------------------------------------------------------
-    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: Scene, rng: np.random.Generator) -> None:
         sx, sy = self.spec.spacing_m
         width = (NX - 1) * sx
         # Pose of the jacket: the tape's hem end at (x_t, y_h), yawed by a small angle.
@@ -274,7 +274,7 @@ class JacketZip(Task):
         return track[k] + f * seg, seg / max(np.linalg.norm(seg), 1e-9)
 
     # --- zipper physics ----------------------------------------------------------------------------------
-    def on_substep(self, env: BudsEnv) -> None:
+    def on_substep(self, env: Scene) -> None:
         d = env.data
         spec = self.spec
         sy = spec.spacing_m[1]
@@ -315,10 +315,10 @@ class JacketZip(Task):
                     d.xfrc_applied[b, :3] = 0.0
         self._last_k = k
 
-    def on_control_step(self, env: BudsEnv) -> None:
+    def on_control_step(self, env: Scene) -> None:
         self._jammed = self._jam_state(env)[0]
 
-    def _jam_state(self, env: BudsEnv) -> tuple[bool, float, float, float]:
+    def _jam_state(self, env: Scene) -> tuple[bool, float, float, float]:
         """(jammed, tape stretch hem→slider m, kink angle at the slider rad, tape height at the slider m)."""
         track = env.data.xpos[self._track]
         sy = self.spec.spacing_m[1]
@@ -339,11 +339,11 @@ class JacketZip(Task):
         jammed = stretch > self.spec.jam_stretch_m or kink > self.spec.jam_kink_rad or lift > 0.02
         return jammed, stretch, kink, lift
 
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         return float(np.clip((self._s - self.s0) / (self.s_end - self.s0), 0.0, 1.0))
 
     # --- grasping ----------------------------------------------------------------------------------------
-    def select_grasp(self, env: BudsEnv, arm: str, touching: set[str]) -> list[str]:
+    def select_grasp(self, env: Scene, arm: str, touching: set[str]) -> list[str]:
         if arm == self.actor_arm:
             return [b for b in touching if b == "jz_slider"]
         # The stabilizer pins cloth: its closed pads press on the cloth lying on the table. The pads' sweep is not
@@ -375,7 +375,7 @@ class JacketZip(Task):
         return CLOTH_TOP_M if role == "stabilizer" else GRASP_Z_M
 
     # --- oracles -----------------------------------------------------------------------------------------
-    def _inset_point(self, env: BudsEnv, edge: np.ndarray, s: float, inward: float) -> np.ndarray:
+    def _inset_point(self, env: Scene, edge: np.ndarray, s: float, inward: float) -> np.ndarray:
         """World point on the cloth at material height ``s`` near an edge, ``inward`` m into the cloth."""
         track = env.data.xpos[edge]
         p, t = self._interp(track, s)
@@ -385,7 +385,7 @@ class JacketZip(Task):
         q = p + inward * n
         return np.array([q[0], q[1], HOLD_HEIGHT_M])
 
-    def _track_coords(self, env: BudsEnv, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _track_coords(self, env: Scene, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Material coordinate along the tape (m), horizontal distance to it (m) and whether each point (N, 3) lies
         on the cloth side of the tape."""
         pts = np.atleast_2d(np.asarray(points_world, float))
@@ -401,14 +401,14 @@ class JacketZip(Task):
         cross = ab[j, 0] * rel[n, j, 1] - ab[j, 1] * rel[n, j, 0]
         return sigma, dist[n, j], cross >= -0.005
 
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def in_stabilize_region(self, env: Scene, points_world: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points_world, float))
         sigma, lat, inside = self._track_coords(env, pts)
         lo = self._s - self.spec.restab_m
         hi = max(self._s - 0.01, 0.01)
         return (lat < 0.03) & inside & (sigma >= lo) & (sigma <= hi) & (pts[:, 2] < 0.05)
 
-    def oracle(self, env: BudsEnv) -> Oracle:
+    def oracle(self, env: Scene) -> Oracle:
         s_pin = max(self._s - PIN_BELOW_M, 0.0)
         point = self._inset_point(env, self._track, s_pin, PIN_INSET_M)
         poor = self._inset_point(env, self._far, s_pin, PIN_INSET_M)
@@ -444,7 +444,7 @@ class ZipperExpert(ActorExpert):
     SPEED_M = 0.003  # per control step
     MAX_LAG_M = 0.012  # slider ahead of its engaged point: stop pulling (the zipper is jammed or the cloth drags)
 
-    def action(self, env: BudsEnv) -> np.ndarray:
+    def action(self, env: Scene) -> np.ndarray:
         task: JacketZip = env.task  # type: ignore[assignment]
         track = env.data.xpos[task._track]
         p, _ = task._interp(track, task._s)

@@ -30,7 +30,7 @@ from buds.sim.task import PaperFigures, Task, register_task
 from buds.sim.workcell import R_DOWN, TaskXml
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
+    from buds.sim.scene import Scene
 
 N_MARKERS = 3
 PAD_HALF_WIDTH_M = 0.011  # gripper pad half-extent along the marker axis (yawed grasp)
@@ -240,7 +240,7 @@ class MarkerCap(Task):
         self._model = model
 
     # --- episode -----------------------------------------------------------------------------------------
-    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: Scene, rng: np.random.Generator) -> None:
         s = self.spec
         self.seated[:] = False
         qpos = env.data.qpos
@@ -260,7 +260,7 @@ class MarkerCap(Task):
     def _yaw_quat(yaw: float) -> list[float]:
         return [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
 
-    def on_control_step(self, env: BudsEnv) -> None:
+    def on_control_step(self, env: Scene) -> None:
         data = env.data
         for i in range(N_MARKERS):
             if self.seated[i] or data.qpos[self._plug_qpos[i]] < SEAT_TRAVEL_FRACTION * self.spec.seat_depth:
@@ -295,7 +295,7 @@ class MarkerCap(Task):
         model.eq_data[eq, 10] = 1.0
         data.eq_active[eq] = 1
 
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         return float(self.seated.sum()) / N_MARKERS
 
     # --- roles -------------------------------------------------------------------------------------------
@@ -334,7 +334,7 @@ class MarkerCap(Task):
             [self.cap_grasp_x, 0.0, self.cap_grasp_z - self.cap_half_h]
         )
 
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def in_stabilize_region(self, env: Scene, points_world: np.ndarray) -> np.ndarray:
         """On the barrel of the marker to cap, between 7 cm and 1.5 cm (pads clear of the cap) behind the tip
         section; laterally within the barrel, from its bottom up to grasp height above its top."""
         pts = np.atleast_2d(np.asarray(points_world, float))
@@ -361,16 +361,16 @@ class MarkerCap(Task):
         point[2] = max(point[2], stab_z if role == "stabilizer" else cap_z)
         return point
 
-    def _held_index(self, env: BudsEnv, arm: str, names: list[str]) -> int | None:
+    def _held_index(self, env: Scene, arm: str, names: list[str]) -> int | None:
         for k, name in enumerate(names):
             if name in env.grasp.held[arm]:
                 return k
         return None
 
-    def _overhead_px(self, env: BudsEnv, points: np.ndarray) -> np.ndarray:
+    def _overhead_px(self, env: Scene, points: np.ndarray) -> np.ndarray:
         return env.camera(self.keypoint_camera).project(points)[0]
 
-    def oracle(self, env: BudsEnv) -> Oracle:
+    def oracle(self, env: Scene) -> Oracle:
         data = env.data
         i = self.subtask()
         done = bool(self.seated.all())
@@ -413,11 +413,11 @@ class MarkerCapExpert(ActorExpert):
     LIFT_M = 0.03
     PUSH_LEAD_M = 0.0025
 
-    def reset(self, env: BudsEnv) -> None:
+    def reset(self, env: Scene) -> None:
         self.phase = 0
         self._start: np.ndarray | None = None
 
-    def action(self, env: BudsEnv) -> np.ndarray:
+    def action(self, env: Scene) -> np.ndarray:
         task: MarkerCap = env.task  # type: ignore[assignment]
         data = env.data
         i = task._held_index(env, task.actor_arm, task._cap_names)

@@ -25,7 +25,7 @@ from buds.sim.ur16e import JOINT_NAMES
 from buds.sim.workcell import TaskXml, base_pose
 
 if TYPE_CHECKING:
-    from buds.sim.env import BudsEnv
+    from buds.sim.scene import Scene
 
 # Stabilizer grasp: approach along world +x (from the left arm's side), fingers closing along world y.
 R_SIDE = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -199,7 +199,7 @@ class PepperGrinder(Task):
         self._stab_act = np.array([model.actuator(f"{arm}/{j}").id for j in JOINT_NAMES])
 
     # --- episode -----------------------------------------------------------------------------------------
-    def reset(self, env: BudsEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: Scene, rng: np.random.Generator) -> None:
         start = np.array([rng.uniform(*GRINDER_START.x), rng.uniform(*GRINDER_START.y)])
         plates: list[np.ndarray] = []
         while len(plates) < self.num_subtasks:  # rejection sampling: plates apart from each other and the grinder
@@ -228,12 +228,12 @@ class PepperGrinder(Task):
         self._last_angle = 0.0
         self._release_pending = False
 
-    def after_reset(self, env: BudsEnv) -> None:
+    def after_reset(self, env: Scene) -> None:
         for _ in range(4):  # close on the body: the grasp weld switches on from pad contact
             env.step_targets(grip={self.stabilizer_arm: True})
         self._last_angle = float(env.data.qpos[self._twist_q])
 
-    def on_control_step(self, env: BudsEnv) -> None:
+    def on_control_step(self, env: Scene) -> None:
         angle = float(env.data.qpos[self._twist_q])
         turned = abs(angle - self._last_angle)
         self._last_angle = angle
@@ -249,11 +249,11 @@ class PepperGrinder(Task):
         if self._release_pending and not self._actor_grasped(env):
             self._release_pending = False
 
-    def progress(self, env: BudsEnv) -> float:
+    def progress(self, env: Scene) -> float:
         return self._next / self.num_subtasks
 
     # --- state -------------------------------------------------------------------------------------------
-    def _over_plate(self, env: BudsEnv, k: int) -> bool:
+    def _over_plate(self, env: Scene, k: int) -> bool:
         """The grinder is upright above plate ``k``, low enough for the pepper to land on it."""
         pos = env.data.xpos[self._body]
         axis_z = env.data.xmat[self._body][8]
@@ -263,20 +263,20 @@ class PepperGrinder(Task):
             and axis_z >= MIN_UPRIGHT_COS
         )
 
-    def _actor_grasped(self, env: BudsEnv) -> bool:
+    def _actor_grasped(self, env: Scene) -> bool:
         return "grinder/top" in env.grasp.held[self.actor_arm]
 
     def plate_point(self, k: int) -> np.ndarray:
         """World point (3,) at the centre of plate ``k``'s top surface."""
         return np.array([*self.plate_xy[k], PLATE_TOP_M])
 
-    def knob_centre(self, env: BudsEnv) -> np.ndarray:
+    def knob_centre(self, env: Scene) -> np.ndarray:
         """World position (3,) of the middle of the grinder's top (where the actor grasps)."""
         R = env.data.xmat[self._top].reshape(3, 3)
         return env.data.xpos[self._top] + R[:, 2] * (self.spec.knob_height / 2)
 
     # --- oracles -----------------------------------------------------------------------------------------
-    def oracle(self, env: BudsEnv) -> Oracle:
+    def oracle(self, env: Scene) -> Oracle:
         k = min(self._next, self.num_subtasks - 1)
         stab = self.plate_point(k)
         poor = self.plate_point((k + 2) % self.num_subtasks)  # the wrong plate: grinding there does not count
@@ -300,7 +300,7 @@ class PepperGrinder(Task):
             actor_release=bool(self._release_pending and actor_grasped),
         )
 
-    def in_stabilize_region(self, env: BudsEnv, points_world: np.ndarray) -> np.ndarray:
+    def in_stabilize_region(self, env: Scene, points_world: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points_world, float))
         k = min(self._next, self.num_subtasks - 1)
         return np.hypot(pts[:, 0] - self.plate_xy[k, 0], pts[:, 1] - self.plate_xy[k, 1]) < COUNT_RADIUS_M
@@ -335,11 +335,11 @@ class GrinderExpert(ActorExpert):
     amplitude_rad = 1.2
     tilt_gain = 0.5
 
-    def reset(self, env: BudsEnv) -> None:
+    def reset(self, env: Scene) -> None:
         _, self._R0 = env.tcp_pose(env.task.actor_arm)
         self._dir = 1.0
 
-    def action(self, env: BudsEnv) -> np.ndarray:
+    def action(self, env: Scene) -> np.ndarray:
         _, R = env.tcp_pose(env.task.actor_arm)
         R_rel = R @ self._R0.T
         yaw = np.arctan2(R_rel[1, 0], R_rel[0, 0])
