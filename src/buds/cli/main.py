@@ -60,7 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # a usage error (already printed in one line) or --help: a status, as every command
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args._main(args) or 0)
     except KeyboardInterrupt:

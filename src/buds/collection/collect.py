@@ -323,26 +323,21 @@ def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):
     """Phase listener: when the stabilizer starts to (re)stabilize (``keypoint``) or the actor starts its
     pre-grasp (``grasp``), render the keypoint camera and read the oracle — the scene just before the arm moves."""
     phase = "stabilize" if kind == "keypoint" else "actor_grasp"
-    px_key, world_key = (
-        ("stabilize_point_px", "stabilize_point_world")
-        if kind == "keypoint"
-        else ("actor_grasp_px", "actor_grasp_world")
-    )
+    which = "stabilize_point" if kind == "keypoint" else "actor_grasp"
     camera = env.task.keypoint_camera
 
     def listen(new_phase: str) -> None:
         if new_phase != phase:
             return
-        oracle = env.task.oracle(env)
-        if oracle.get(px_key) is None:
+        point, px = env.task.oracle(env).point(which)
+        if not np.all(np.isfinite(px)):  # no labelled pixel now
             return
         rgb, depth = env.render_camera(camera, depth=True)
-        point = np.asarray(oracle[world_key], float)
         cam = env.camera(camera)
         snapshots.append(
             {
                 "image": rgb,
-                "keypoint": np.asarray(oracle[px_key], np.float32),
+                "keypoint": np.asarray(px, np.float32),
                 "depth": depth,
                 "region": _region_mask(env, camera, depth, kind, point),
                 "point_world": point,
@@ -369,7 +364,7 @@ def _write_restab(writer, steps, cameras, seed) -> int:
     spread evenly over the rest of the episode — every segment, including the first frames after each hold and the
     segment after the last restabilize, which f^r sees at run time and must call 0."""
     frames = [s for s in steps if s[0] in ("act", "actor_grasp")]
-    labels = np.array([bool(s[3]["oracle"].get("restabilize_needed")) for s in frames])
+    labels = np.array([s[3]["oracle"].restabilize_needed for s in frames])
     ones = np.flatnonzero(labels)
     if len(ones) == 0:
         return 0

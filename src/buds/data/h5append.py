@@ -14,6 +14,7 @@ import os
 from collections.abc import Callable
 
 import h5py
+import numpy as np
 
 from buds import __version__, keys
 from buds.errors import DatasetError
@@ -75,6 +76,27 @@ def append_group(
         if after is not None:
             after(f)
         f.flush()
+
+
+def drop_units(path: str | os.PathLike, prefix: str, keep: int) -> int:
+    """Delete the units ``<prefix>N`` with ``N >= keep`` (and their names in ``mask/*``); return how many went.
+
+    For a resumed collection that redoes its last, possibly unfinished, seed. ``total`` is corrected.
+    """
+    with h5py.File(path, "a") as f:
+        data = f[keys.DATA]
+        gone = [n for n in data if n.startswith(prefix) and int(n[len(prefix) :]) >= keep]
+        removed = sum(int(data[n].attrs.get(keys.NUM_SAMPLES, 1)) for n in gone)
+        for name in gone:
+            del data[name]
+        data.attrs[keys.TOTAL] = int(data.attrs.get(keys.TOTAL, 0)) - removed
+        if keys.MASK in f:
+            for split in list(f[keys.MASK]):
+                names = [n for n in f[keys.MASK][split][()] if (n.decode() if isinstance(n, bytes) else n) not in gone]
+                del f[keys.MASK][split]
+                f[keys.MASK].create_dataset(split, data=np.array(names, dtype="S"))
+        f.flush()
+    return len(gone)
 
 
 def read_array(path: str | os.PathLike, group: h5py.Group, name: str):
