@@ -1,0 +1,102 @@
+"""The annotation tool's server and store without a browser: labels, resume, refusals, the written sets."""
+
+from __future__ import annotations
+
+import json
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from buds.data.keypoints import read_keypoint_set
+from buds.data.restab import read_restab_set
+from buds.data.validate import validate
+from buds.real.annotation_server import AnnotationServer
+from buds.real.annotation_store import AnnotateConfig
+
+from .annotate_data import episodes_file, images_folder
+
+
+def _get(url):
+    with urllib.request.urlopen(url) as r:
+        return r.status, r.read()
+
+
+def _post(url, body):
+    req = urllib.request.Request(url, json.dumps(body).encode(), {"Content-Type": "application/json"})
+    with urllib.request.urlopen(req) as r:
+        return json.loads(r.read())
+
+
+@pytest.fixture
+def image_server(tmp_path):
+    folder = images_folder(tmp_path / "frames")
+    server = AnnotationServer(AnnotateConfig(folder, tmp_path / "kp.hdf5", "images")).start()
+    yield server
+    server.stop()
+
+
+def test_binds_localhost_by_default(image_server):
+    assert image_server.url.startswith("http://127.0.0.1:")
+
+
+def test_refuses_paths_outside_its_folder(image_server, tmp_path):
+    (tmp_path / "secret.png").write_bytes(b"not for the browser")
+    for path in (
+        "image/..%2Fsecret.png",
+        "image/../secret.png",
+        "image/%2Fetc%2Fpasswd",
+        "etc/passwd",
+        "image/000000_depth.npy",
+    ):
+        with pytest.raises(urllib.error.HTTPError) as info:
+            _get(image_server.url + path)
+        assert info.value.code == 403, path
+    status, body = _get(image_server.url + "image/000000_rgb.png")
+    assert status == 200 and body[:4] == b"\x89PNG"
+
+
+def test_keypoints_resume_and_save_a_valid_set(image_server, tmp_path):
+    url = image_server.url
+    _post(url + "api/label", {"item": "000000_rgb.png", "uv": [40.0, 30.0]})
+    _post(url + "api/label", {"item": "000001_rgb.png", "uv": None})  # skipped
+    _post(url + "api/cursor", {"cursor": 2})
+    with pytest.raises(urllib.error.HTTPError) as info:
+        _post(url + "api/label", {"item": "000002_rgb.png", "uv": [81.0, 10.0]})
+    assert info.value.code == 400 and "outside the 80x60 image" in json.loads(info.value.read())["error"]
+    # a second session on the same --out resumes the labels and the cursor
+    again = AnnotationServer(AnnotateConfig(tmp_path / "frames" / "overhead", tmp_path / "kp.hdf5", "images"))
+    assert again.store.labels == {"000000_rgb.png": [40.0, 30.0], "000001_rgb.png": None} and again.store.cursor == 2
+    again.httpd.server_close()
+    assert _post(url + "api/save", {})["written"] == 1
+    assert validate(tmp_path / "kp.hdf5") == []
+    ks = read_keypoint_set(tmp_path / "kp.hdf5")
+    np.testing.assert_allclose(ks.keypoints, [[40.0, 30.0]])
+    assert ks.depth is not None and ks.cameras == ["overhead"]
+    # the half-done set alone (progress file lost) is read back too
+    (tmp_path / "kp.hdf5.progress.json").unlink()
+    third = AnnotationServer(AnnotateConfig(tmp_path / "frames" / "overhead", tmp_path / "kp.hdf5", "images"))
+    assert third.store.labels == {"000000_rgb.png": [40.0, 30.0]}
+    third.httpd.server_close()
+
+
+def test_restab_frames_save_a_valid_restab_set(tmp_path):
+    source = episodes_file(tmp_path / "rollouts.hdf5")
+    server = AnnotationServer(AnnotateConfig(source, tmp_path / "restab.hdf5", "episodes")).start()
+    try:
+        url = server.url
+        assert _get(url + "frame?item=demo_0&t=3")[1][:4] == b"\x89PNG"
+        with pytest.raises(urllib.error.HTTPError) as info:
+            _get(url + "frame?item=../demo_0&t=3")
+        assert info.value.code == 403
+        _post(url + "api/label", {"item": "demo_0", "frame": 7})
+        _post(url + "api/label", {"item": "demo_1", "frame": None})
+        assert _post(url + "api/save", {})["written"] == 2
+    finally:
+        server.stop()
+    assert validate(tmp_path / "restab.hdf5") == []
+    rs = read_restab_set(tmp_path / "restab.hdf5")
+    assert rs.cameras == ("overhead", "wrist")
+    assert rs.labels[rs.episodes == 0].tolist() == [0] * 7 + [1] * 5
+    assert rs.labels[rs.episodes == 1].tolist() == [0] * 12
