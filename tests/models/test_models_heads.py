@@ -15,6 +15,7 @@ from buds.models import (
     heatmap_peak,
     heatmap_sigma,
 )
+from buds.policy.bc_rnn import BCRNNPolicy
 
 SIZE = (64, 48)  # (W, H)
 
@@ -118,15 +119,16 @@ def test_bc_rnn_act_reset_and_normalization():
         }
         for _ in range(4)
     ]
-    model.reset()
-    first = [model.act(o) for o in obs]
+    policy = BCRNNPolicy(model)  # the LSTM state lives in the run-time wrapper, not in the network
+    policy.reset()
+    first = [policy.act(o) for o in obs]
     assert first[0].shape == (3,) and first[0].dtype == np.float32
     assert not np.allclose(first[0], first[1]) or not np.allclose(first[1], first[2])
-    assert model._hidden is not None
-    model.reset()
-    assert model._hidden is None
-    again = [model.act(o) for o in obs]
+    assert policy.hidden is not None
+    policy.reset()
+    assert policy.hidden is None
+    again = [policy.act(o) for o in obs]
     np.testing.assert_allclose(np.stack(first), np.stack(again), atol=1e-6)
     # without reset the hidden state carries over, so the same obs sequence gives different actions
-    carried = [model.act(o) for o in obs]
+    carried = [policy.act(o) for o in obs]
     assert not np.allclose(np.stack(first), np.stack(carried))

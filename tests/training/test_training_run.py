@@ -10,6 +10,7 @@ from safetensors.torch import load_file
 from buds.cli.main import main
 from buds.data.synthetic import write_episodes, write_keypoint_set, write_restab_set
 from buds.errors import CheckpointError, ConfigError, UnknownNameError
+from buds.policy.bc_rnn import BCRNNPolicy
 from buds.training import load_model, preset_config, run
 from buds.training.config import config_from_json
 
@@ -75,9 +76,10 @@ def test_every_kind_trains_and_reloads(kind, files, tmp_path):
             "ee_pose": np.zeros(3, np.float32),
             "tcp_offset": np.zeros(3, np.float32),
         }
-        model.reset()
-        result.model.reset()
-        np.testing.assert_array_equal(model.act(obs), result.model.act(obs))
+        loaded, trained = BCRNNPolicy(model), BCRNNPolicy(result.model)
+        loaded.reset()
+        trained.reset()
+        np.testing.assert_array_equal(loaded.act(obs), trained.act(obs))
 
 
 def test_restab_threshold_is_the_f1_best_and_the_highest_on_ties():

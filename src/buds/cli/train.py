@@ -15,6 +15,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("kind", choices=KINDS, help="what to train")
     parser.add_argument("--data", required=True, help="dataset file (HDF5)")
     parser.add_argument("--preset", choices=PRESETS, default="quick", help="hyperparameters (default: quick)")
+    parser.add_argument(
+        "--policy",
+        default=None,
+        help="for acting, bc-stabilizer, monolithic: the registered policy algorithm, e.g. bc_rnn (default, the "
+        "paper's) or chunk (action chunking); an unknown name lists the registered ones",
+    )
     parser.add_argument("--out", required=True, type=folder, help="run folder for checkpoint, config and metrics")
     parser.add_argument("--seed", type=nonnegative, default=0)
     parser.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -41,6 +47,8 @@ def main(args: argparse.Namespace) -> int:
         overrides["epochs"] = args.epochs
     if args.batch_size is not None:
         overrides["batch_size"] = args.batch_size
+    if args.policy is not None:
+        overrides["policy"] = args.policy
     result = run(preset_config(args.kind, args.preset, **overrides))
     if result.metrics:
         print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))

@@ -1,8 +1,10 @@
 """Learned components over trained checkpoints (``buds train`` run folders).
 
-Each wrapper selects its cameras from its checkpoint's config: the BC-RNN from ``BCRNNConfig.cameras`` and
-``proprio_keys``, the restab classifier from ``ClassifierConfig.cameras``; the keypoint and grasp models read
-the task's keypoint camera (the camera their annotated images came from).
+Each wrapper selects its cameras from its checkpoint's config: an acting policy from its network config's
+``cameras`` and ``proprio_keys``, the restab classifier from ``ClassifierConfig.cameras``; the keypoint and grasp
+models read the task's keypoint camera (the camera their annotated images came from). Acting policies of any
+registered algorithm (``bc_rnn``, ``chunk``, ...) load through :func:`load_bc_policy`, which builds the run-time
+wrapper the policy registry names for the checkpoint's ``policy``.
 """
 
 from __future__ import annotations
@@ -13,10 +15,10 @@ import numpy as np
 
 from buds import keys
 from buds.errors import CheckpointError
-from buds.models.bc_rnn import BCRNN
 from buds.models.classifier import RestabClassifier
 from buds.models.heatmap import KeypointHeatmapNet
-from buds.policy.base import KeypointPrediction
+from buds.policy.base import KeypointPrediction, PolicyWrapper
+from buds.policy.bc_rnn import BCRNNPolicy
 
 
 class HeatmapPointModel:
@@ -43,27 +45,6 @@ class ClassifierRestab:
         return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras})
 
 
-class BCRNNPolicy:
-    """A BC-RNN at run time; ``dims`` selects the action entries used (e.g. a stabilizer's Δxyz).
-
-    Args:
-        net: the loaded :class:`~buds.models.bc_rnn.BCRNN`.
-        dims: indices of the output kept (``None``: all).
-    """
-
-    def __init__(self, net: BCRNN, dims: slice | None = None):
-        self.net, self.dims = net, dims
-        self.cameras = tuple(net.config.cameras)
-        self.action_dim = int(net.config.action_dim)
-
-    def reset(self) -> None:
-        self.net.reset()
-
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        a = self.net.act(obs)
-        return a if self.dims is None else a[self.dims]
-
-
 def load_checkpoint(path: str | os.PathLike, expected_class: type):
     """``load_model`` plus a check of the model class, with an error that names the folder.
 
@@ -88,15 +69,27 @@ def load_restab(path: str | os.PathLike) -> ClassifierRestab:
     return ClassifierRestab(load_checkpoint(path, RestabClassifier))
 
 
-def load_bc_policy(path: str | os.PathLike, action_dims: tuple[int, ...], select: slice | None = None) -> BCRNNPolicy:
-    """A BC-RNN run folder whose action dimension is one of ``action_dims``.
+def load_bc_policy(path: str | os.PathLike, action_dims: tuple[int, ...], select: slice | None = None) -> PolicyWrapper:
+    """The run-time wrapper of a behaviour-cloned policy run folder (any registered ``policy``) whose action
+    dimension is one of ``action_dims``; ``select`` picks the action entries used.
 
     Raises:
-        CheckpointError: the policy outputs another action dimension.
+        CheckpointError: not a policy run folder, an unregistered policy, or another action dimension.
     """
-    net = load_checkpoint(path, BCRNN)
+    from buds.training.config import PolicyTrainConfig
+    from buds.training.load import load_model
+    from buds.training.registry import get_policy
+
+    net, config = load_model(path)
+    if not isinstance(config, PolicyTrainConfig):
+        raise CheckpointError(f"{path}: holds a {config.kind!r} model, expected an acting policy (a BC run folder)")
+    spec = get_policy(config.policy)
     if net.config.action_dim not in action_dims:
         raise CheckpointError(
-            f"{path}: BC-RNN outputs {net.config.action_dim}-D actions; this role needs one of {action_dims}"
+            f"{path}: policy {spec.name!r} outputs {net.config.action_dim}-D actions; this role needs one of "
+            f"{action_dims}"
         )
-    return BCRNNPolicy(net, select)
+    return spec.wrapper.from_trained(net, config, select)
+
+
+__all__ = ["BCRNNPolicy", "ClassifierRestab", "HeatmapPointModel", "load_bc_policy", "load_point_model", "load_restab"]

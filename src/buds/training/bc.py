@@ -1,51 +1,31 @@
-"""Train BC-RNN: the acting policy (``acting``), BC-Stabilizer (``bc-stabilizer``) and ``monolithic``.
+"""Train BC-RNN (policy ``bc_rnn``, the paper's) for ``acting``, ``bc-stabilizer`` and ``monolithic``.
 
-All three read an episode file (robomimic layout) and differ only in their data and preset (head, modes).
+All three roles read an episode file (robomimic layout) and differ only in their data and preset (head, modes).
 Validation is on ``mask/valid`` of the file and reports the action MSE in raw action units.
 """
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
-from buds import keys
-from buds.data.episodes import Episode, read_episodes, read_split
-from buds.errors import DatasetError
 from buds.models.bc_rnn import BCRNN, BCRNNConfig
-from buds.training.config import BCTrainConfig
-from buds.training.datasets import Repeat, SequenceWindows, proprio_array
+from buds.policy.bc_rnn import BCRNNPolicy
+from buds.training.config import POLICY_KINDS, PRESET_VALUES, BCTrainConfig
+from buds.training.datasets import Repeat, SequenceWindows
 from buds.training.loop import TrainResult, fit, seeded_init
-
-
-def infer_keys(ep: Episode) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Cameras (from ``<camera>_rgb`` keys) and proprio keys (other (T, D) float obs) of an episode."""
-    cameras = tuple(k[: -len(keys.RGB) - 1] for k in sorted(ep.obs) if k.endswith("_" + keys.RGB))
-    proprio = tuple(
-        k
-        for k in sorted(ep.obs)
-        if ep.obs[k].ndim == 2 and np.issubdtype(ep.obs[k].dtype, np.floating) and not k.endswith("_" + keys.DEPTH)
-    )
-    return cameras, proprio
+from buds.training.policy_data import infer_keys, read_policy_data
+from buds.training.registry import PolicySpec, register_policy
 
 
 def run(config: BCTrainConfig) -> TrainResult:
     """Train on the episode file ``config.data``; write the run folder ``config.out``; return the result."""
-    train_names, valid_names = read_split(config.data)
-    if not train_names:
-        raise DatasetError(f"{config.data}: mask/train is empty; record more episodes")
-    first = read_episodes(config.data, names=train_names[:1])[0]
-    cameras, proprio_keys = infer_keys(first)
-    cameras, proprio_keys = tuple(config.cameras) or cameras, tuple(config.proprio_keys) or proprio_keys
-    obs_keys = [keys.image_key(c) for c in cameras] + list(proprio_keys)
-    train_eps = read_episodes(config.data, obs_keys, train_names)
-    valid_eps = read_episodes(config.data, obs_keys, valid_names) if valid_names else []
-
+    data = read_policy_data(config)
+    cameras, proprio_keys = data.cameras, data.proprio_keys
     arch = BCRNNConfig(
         cameras=cameras,
         proprio_keys=proprio_keys,
-        proprio_dim=int(proprio_array(first, proprio_keys).shape[1]),
-        action_dim=int(first.actions.shape[1]),
+        proprio_dim=data.proprio_dim,
+        action_dim=data.action_dim,
         image_size=tuple(config.image_size),
         rnn_hidden=config.rnn_hidden,
         rnn_layers=config.rnn_layers,
@@ -58,15 +38,12 @@ def run(config: BCTrainConfig) -> TrainResult:
     if config.pretrained:
         for encoder in model.encoders.values():
             encoder.backbone.load_pretrained(config.pretrained)
-    model.set_normalization(
-        np.concatenate([ep.actions for ep in train_eps]).astype(np.float32),
-        np.concatenate([proprio_array(ep, proprio_keys).numpy() for ep in train_eps]),
-    )
+    data.fit_normalization(model)
 
-    base = SequenceWindows(train_eps, cameras, proprio_keys, config.seq_len, arch.image_size)
+    base = SequenceWindows(data.train, cameras, proprio_keys, config.seq_len, arch.image_size)
     length = config.steps_per_epoch * config.batch_size if config.steps_per_epoch else len(base)
     train_set = Repeat(base, length)
-    valid_set = SequenceWindows(valid_eps, cameras, proprio_keys, config.seq_len, arch.image_size)
+    valid_set = SequenceWindows(data.valid, cameras, proprio_keys, config.seq_len, arch.image_size)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
         return {
@@ -95,3 +72,19 @@ def run(config: BCTrainConfig) -> TrainResult:
         return {"valid_loss": loss_sum / len(valid_set), "action_mse": sq_err / max(count, 1)}
 
     return fit(model, train_set, objective, evaluate, config, prepare)
+
+
+BC_RNN = register_policy(
+    PolicySpec(
+        name="bc_rnn",
+        model_class=BCRNN,
+        model_config=BCRNNConfig,
+        train_config=BCTrainConfig,
+        presets={key: values for key, values in PRESET_VALUES.items() if key[0] in POLICY_KINDS},
+        train=run,
+        wrapper=BCRNNPolicy,
+        description="the paper's BC-RNN: ResNet-18 encoders, LSTM, deterministic or GMM head",
+    )
+)
+
+__all__ = ["BC_RNN", "infer_keys", "run"]

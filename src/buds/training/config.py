@@ -3,6 +3,10 @@
 ``paper`` is the paper's appendix (ResNet-34 at 640x480, Adam lr 1e-4, weight decay 1e-4, 25 epochs for the
 keypoint/grasp/restab models; BC-RNN with batch 100, history 20, hidden 1000, lr 1e-4, weight decay 0).
 ``quick`` trains on a 2-core CPU in minutes; docs/learning.md lists exactly how it deviates.
+
+The kinds ``acting``, ``bc-stabilizer`` and ``monolithic`` are roles (:data:`POLICY_KINDS`); which algorithm
+fills the role is the config's ``policy`` field, a name in :mod:`buds.training.registry` (``bc_rnn``, the
+paper's BC-RNN, by default). Each registered policy brings its own config class and presets.
 """
 
 from __future__ import annotations
@@ -10,17 +14,20 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
+from typing import ClassVar
 
 from buds import keys
 from buds.errors import ConfigError, UnknownNameError
 
 KINDS = ("keypoint", "grasp", "restab", "acting", "bc-stabilizer", "monolithic")
+POLICY_KINDS = ("acting", "bc-stabilizer", "monolithic")  # roles a registered policy algorithm fills
+DEFAULT_POLICY = "bc_rnn"
 PRESETS = ("quick", "paper")
 DEVICES = ("cpu", "cuda")
 LR_SCHEDULES = ("constant", "cosine")
 
 
-def _check_range(cls: str, name: str, value, lo, hi=None) -> None:
+def check_range(cls: str, name: str, value, lo, hi=None) -> None:
     if value is None or value < lo or (hi is not None and value > hi):
         allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise ConfigError(f"{cls}.{name}={value!r}; allowed: {allowed}")
@@ -60,15 +67,15 @@ class TrainConfig:
             raise ConfigError(f"{name}.data is empty; give the dataset file (--data FILE)")
         if not self.out:
             raise ConfigError(f"{name}.out is empty; give the run folder (--out DIR)")
-        _check_range(name, "epochs", self.epochs, 1)
-        _check_range(name, "batch_size", self.batch_size, 1)
-        _check_range(name, "lr", self.lr, 1e-12, 1.0)
-        _check_range(name, "weight_decay", self.weight_decay, 0.0, 1.0)
-        _check_range(name, "warmup_steps", self.warmup_steps, 0)
+        check_range(name, "epochs", self.epochs, 1)
+        check_range(name, "batch_size", self.batch_size, 1)
+        check_range(name, "lr", self.lr, 1e-12, 1.0)
+        check_range(name, "weight_decay", self.weight_decay, 0.0, 1.0)
+        check_range(name, "warmup_steps", self.warmup_steps, 0)
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"{name}.lr_schedule={self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
-        _check_range(name, "grad_clip", self.grad_clip, 0.0)
-        _check_range(name, "valid_fraction", self.valid_fraction, 0.0, 0.9)
+        check_range(name, "grad_clip", self.grad_clip, 0.0)
+        check_range(name, "valid_fraction", self.valid_fraction, 0.0, 0.9)
 
     def to_json(self) -> dict:
         return {"class": type(self).__name__, **dataclasses.asdict(self)}
@@ -89,7 +96,7 @@ class ImageTrainConfig(TrainConfig):
             raise ConfigError(f"{name}.depth={self.depth}; allowed: 18 or 34")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
-        _check_range(name, "augment_factor", self.augment_factor, 0)
+        check_range(name, "augment_factor", self.augment_factor, 0)
 
 
 @dataclass(frozen=True)
@@ -111,42 +118,66 @@ class RestabTrainConfig(ImageTrainConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        _check_range(type(self).__name__, "width", self.width, 0.05, 1.0)
-        _check_range(type(self).__name__, "consecutive", self.consecutive, 1)
+        check_range(type(self).__name__, "width", self.width, 0.05, 1.0)
+        check_range(type(self).__name__, "consecutive", self.consecutive, 1)
 
 
 @dataclass(frozen=True)
-class BCTrainConfig(TrainConfig):
-    """BC-RNN for ``acting``, ``bc-stabilizer`` and ``monolithic``.
+class PolicyTrainConfig(TrainConfig):
+    """Fields every acting-policy algorithm shares, for the roles ``acting``, ``bc-stabilizer``, ``monolithic``.
 
+    ``policy`` names the registered algorithm; a subclass trains exactly the policy ``policy_name``.
     ``cameras`` / ``proprio_keys`` empty = every ``<camera>_rgb`` key / every other (T, D) float obs key.
     One epoch is ``steps_per_epoch`` gradient steps (robomimic's convention), or one pass if 0.
     """
 
+    policy_name: ClassVar[str] = ""
+
     kind: str = "acting"
+    policy: str = ""
     weight_decay: float = 0.0
     image_size: tuple[int, int] = (128, 96)
     cameras: tuple[str, ...] = ()
     proprio_keys: tuple[str, ...] = ()
-    seq_len: int = 20
-    rnn_hidden: int = 1000
-    rnn_layers: int = 2
-    head: str = "gmm"
-    num_modes: int = 5
     steps_per_epoch: int = 100
     encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (quick: thinner)
 
     def __post_init__(self):
         super().__post_init__()
         name = type(self).__name__
-        if self.head not in ("deterministic", "gmm"):
-            raise ConfigError(f"{name}.head={self.head!r}; allowed: deterministic, gmm")
+        if self.kind not in POLICY_KINDS:
+            raise ConfigError(f"{name}.kind={self.kind!r}; allowed: {', '.join(POLICY_KINDS)}")
+        if self.policy != self.policy_name:
+            raise ConfigError(
+                f"{name}.policy={self.policy!r}; a {name} trains policy {self.policy_name!r} only "
+                "(preset_config(kind, preset, policy=NAME) picks the config class of NAME)"
+            )
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
+        check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
+        check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
+
+
+@dataclass(frozen=True)
+class BCTrainConfig(PolicyTrainConfig):
+    """BC-RNN (policy ``bc_rnn``, the paper's) for ``acting``, ``bc-stabilizer`` and ``monolithic``."""
+
+    policy_name: ClassVar[str] = DEFAULT_POLICY
+
+    policy: str = DEFAULT_POLICY
+    seq_len: int = 20
+    rnn_hidden: int = 1000
+    rnn_layers: int = 2
+    head: str = "gmm"
+    num_modes: int = 5
+
+    def __post_init__(self):
+        super().__post_init__()
+        name = type(self).__name__
+        if self.head not in ("deterministic", "gmm"):
+            raise ConfigError(f"{name}.head={self.head!r}; allowed: deterministic, gmm")
         for f in ("seq_len", "rnn_hidden", "rnn_layers", "num_modes"):
-            _check_range(name, f, getattr(self, f), 1)
-        _check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
-        _check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
+            check_range(name, f, getattr(self, f), 1)
 
 
 CONFIG_CLASSES = {
@@ -160,32 +191,31 @@ CONFIG_CLASSES = {
 
 _IMAGE_PAPER = dict(depth=34, image_size=(640, 480), lr=1e-4, weight_decay=1e-4, epochs=25, batch_size=8)
 _IMAGE_QUICK = dict(depth=18, image_size=(128, 96), lr=1e-3, weight_decay=1e-4, epochs=8, batch_size=16)
-_BC_PAPER = dict(
-    image_size=(128, 96),
-    batch_size=100,
-    seq_len=20,
-    rnn_hidden=1000,
-    rnn_layers=2,
-    lr=1e-4,
-    weight_decay=0.0,
-    epochs=1500,
-    steps_per_epoch=100,
-    proprio_keys=(keys.EE_POSE,),  # the paper's p_t: both arms' TCP pose, 14-D
-)
-_BC_QUICK = dict(
-    image_size=(64, 48),
-    batch_size=16,
-    seq_len=10,
-    rnn_hidden=256,
-    rnn_layers=2,
-    lr=1e-3,
-    weight_decay=0.0,
-    epochs=30,
-    steps_per_epoch=20,
-    grad_clip=1.0,
-    encoder_width=0.25,
-    proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
-)
+# What every acting-policy algorithm shares under each preset (data, optimiser, budget, inputs).
+POLICY_PRESETS: dict[str, dict] = {
+    "paper": dict(
+        image_size=(128, 96),
+        batch_size=100,
+        lr=1e-4,
+        weight_decay=0.0,
+        epochs=1500,
+        steps_per_epoch=100,
+        proprio_keys=(keys.EE_POSE,),  # the paper's p_t: both arms' TCP pose, 14-D
+    ),
+    "quick": dict(
+        image_size=(64, 48),
+        batch_size=16,
+        lr=1e-3,
+        weight_decay=0.0,
+        epochs=30,
+        steps_per_epoch=20,
+        grad_clip=1.0,
+        encoder_width=0.25,
+        proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
+    ),
+}
+_BC_PAPER = {**POLICY_PRESETS["paper"], "seq_len": 20, "rnn_hidden": 1000, "rnn_layers": 2}
+_BC_QUICK = {**POLICY_PRESETS["quick"], "seq_len": 10, "rnn_hidden": 256, "rnn_layers": 2}
 
 PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
@@ -216,26 +246,49 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 def preset_config(kind: str, preset: str, **overrides) -> TrainConfig:
     """The typed config of ``kind`` under ``preset``, with ``overrides`` (e.g. ``data``, ``out``, ``epochs``).
 
+    For the role kinds (:data:`POLICY_KINDS`) ``overrides["policy"]`` (default ``bc_rnn``) picks the registered
+    algorithm, whose config class and presets are used.
+
     Raises:
-        UnknownNameError: unknown kind or preset. ConfigError: an override out of range.
+        UnknownNameError: unknown kind, preset or policy (the message lists the valid ones).
+        ConfigError: an override that is not a field of the config class, or out of range.
     """
     if kind not in KINDS:
         raise UnknownNameError("training kind", kind, KINDS)
     if preset not in PRESETS:
         raise UnknownNameError("preset", preset, PRESETS)
-    cls = CONFIG_CLASSES[kind]
+    if kind in POLICY_KINDS:
+        from buds.training.registry import get_policy
+
+        spec = get_policy(overrides.get("policy", DEFAULT_POLICY))
+        cls, values = spec.train_config, spec.presets[(kind, preset)]
+        overrides = {**overrides, "policy": spec.name}
+    elif "policy" in overrides:
+        raise ConfigError(f"policy={overrides['policy']!r} applies only to the kinds {', '.join(POLICY_KINDS)}")
+    else:
+        cls, values = CONFIG_CLASSES[kind], PRESET_VALUES[(kind, preset)]
     unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
     if unknown:
         raise ConfigError(f"{cls.__name__} has no fields {sorted(unknown)}")
-    return cls(**{"kind": kind, "preset": preset, **PRESET_VALUES[(kind, preset)], **overrides})
+    return cls(**{"kind": kind, "preset": preset, **values, **overrides})
 
 
 def config_from_json(d: dict) -> TrainConfig:
-    """Rebuild a config from :meth:`TrainConfig.to_json` output (lists become tuples)."""
+    """Rebuild a config from :meth:`TrainConfig.to_json` output (lists become tuples).
+
+    Raises:
+        UnknownNameError: a policy config whose ``policy`` is not registered (lists the registered ones).
+        ConfigError: an unknown config class or a field out of range.
+    """
+    from buds.training.registry import get_policy, policy_specs
+
     d = dict(d)
     cls_name = d.pop("class", None)
     classes = {c.__name__: c for c in CONFIG_CLASSES.values()}
+    classes.update({spec.train_config.__name__: spec.train_config for spec in policy_specs()})
     if cls_name not in classes:
+        if isinstance(d.get("policy"), str):
+            get_policy(d["policy"])  # an unregistered policy: the error lists the registered ones
         raise ConfigError(f"config class {cls_name!r} unknown; expected one of {sorted(classes)}")
     cls = classes[cls_name]
     names = {f.name for f in dataclasses.fields(cls)}
@@ -248,7 +301,11 @@ def dumps(config) -> str:
 
 __all__ = [
     "BCTrainConfig",
+    "DEFAULT_POLICY",
     "KINDS",
+    "POLICY_KINDS",
+    "POLICY_PRESETS",
+    "PolicyTrainConfig",
     "KeypointTrainConfig",
     "PRESETS",
     "RestabTrainConfig",
