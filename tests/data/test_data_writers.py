@@ -91,7 +91,7 @@ KILL_SCRIPT = textwrap.dedent(
     w = EpisodeWriter(sys.argv[1], {"env_name": "x"})
     for e in range(3):
         for t in range(4):
-            w.add_step({"overhead_rgb": np.zeros((16, 16, 3), np.uint8)}, [0.1, 0.2], 0.0, t == 3)
+            w.add_step({"overhead_rgb": np.full((16, 16, 3), e, np.uint8)}, [0.1, 0.2], 0.0, t == 3)
         w.end_episode()
     for t in range(1000):  # the fourth episode never finishes
         w.add_step({"overhead_rgb": np.zeros((16, 16, 3), np.uint8)}, [0.1, 0.2], 0.0, False)

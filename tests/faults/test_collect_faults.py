@@ -139,3 +139,17 @@ def test_one_reproduce_per_output_folder(tmp_path, fails_cleanly):
         )
     assert "writing it" in err
     assert sorted(p.name for p in out.iterdir()) == [], "nothing was collected"
+
+
+def test_validate_flags_data_recorded_twice(tmp_path):
+    """What a rerun of the old ``collect`` left (the same episodes appended again) no longer validates."""
+    from buds.data.synthetic import write_episodes, write_keypoint_set
+
+    for path, group in (
+        (write_keypoint_set(tmp_path / "kp.hdf5", n=3, size=(32, 24)), "sample"),
+        (write_episodes(tmp_path / "ep.hdf5", episodes=3, steps=3, size=(32, 24)), "demo"),
+    ):
+        with h5py.File(path, "a") as f:
+            f.copy(f[f"data/{group}_0"], f["data"], name=f"{group}_3")
+        problems = [str(p) for p in validate(path)]
+        assert any(p.startswith(f"data/{group}_3: byte-identical to data/{group}_0") for p in problems), problems

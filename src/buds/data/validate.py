@@ -5,6 +5,7 @@ Every problem is reported with its location (``data/demo_3/actions``), not just 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -53,6 +54,8 @@ def require_valid(path: str | os.PathLike, shown: int = 5) -> None:
         DatasetError: ``file: location: problem`` for the first ``shown`` problems, and how many there are.
     """
     problems = validate(path)
+    if len(problems) == 1 and problems[0].location == os.fspath(path):  # the file itself: missing, not HDF5
+        raise DatasetError(str(problems[0]))
     if problems:
         listed = "; ".join(str(p) for p in problems[:shown])
         more = f" (and {len(problems) - shown} more)" if len(problems) > shown else ""
@@ -64,6 +67,17 @@ def require_valid(path: str | os.PathLike, shown: int = 5) -> None:
 class _Checker:
     def __init__(self) -> None:
         self.problems: list[Problem] = []
+        self._digests: dict[bytes, str] = {}  # content -> first unit holding it
+
+    def unique(self, arrays: list[np.ndarray | None], where: str) -> None:
+        """Flag a unit (demo, sample, rollout) whose arrays are byte-identical to an earlier one's: recorded twice."""
+        h = hashlib.sha256()
+        for a in arrays:
+            if a is not None:
+                h.update(np.ascontiguousarray(a).tobytes())
+        first = self._digests.setdefault(h.digest(), where)
+        if first != where:
+            self.add(where, f"byte-identical to {first}: the same data recorded twice (a collection rerun?)")
 
     def add(self, location: str, message: str) -> None:
         self.problems.append(Problem(location, message))
@@ -178,6 +192,7 @@ class _Checker:
         for name, value in lengths.items():
             if value is not None and n is not None and len(value) != n:
                 self.add(f"{where}/{name}", f"length {len(value)} but num_samples={n}")
+        self.unique([lengths[k] for k in sorted(lengths)], where)
         return n or 0
 
     def keypoints(self, data: h5py.Group) -> None:
@@ -194,6 +209,7 @@ class _Checker:
                 self.image(image, f"{where}/{keys.IMAGE}", leading=0)
                 hw = image.shape[:2] if image.ndim == 3 else None
             kp = self.dataset(g, keys.KEYPOINT, where)
+            self.unique([image, kp], where)
             if kp is not None:
                 loc = f"{where}/{keys.KEYPOINT}"
                 if kp.shape != (2,):
