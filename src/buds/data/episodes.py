@@ -168,7 +168,10 @@ class Episode:
 def read_env_meta(path: str | os.PathLike) -> dict:
     """The environment metadata (``data.attrs["env_args"]``) of an episode file."""
     with open_dataset(path) as f:
-        return json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
+        try:
+            return json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
+        except (TypeError, ValueError) as exc:
+            raise DatasetError(f"{path}: data: attribute env_args is not JSON ({exc})") from exc
 
 
 def read_split(path: str | os.PathLike) -> tuple[list[str], list[str]]:

@@ -36,7 +36,7 @@ from buds.provenance import versions
 from buds.runtime.direct import run_direct
 from buds.runtime.loop import EndCause, EpisodeLog, LoopState, StabilizeActLoop
 from buds.runtime.sim_robot import SimRobot
-from buds.sim.env import BudsEnv
+from buds.sim.env import BudsEnv, check_image_size
 from buds.sim.task import Task, make_task
 
 
@@ -84,6 +84,7 @@ class EvalConfig:
                 raise ConfigError(f"EvalConfig.{name}={getattr(self, name)}; allowed: >= {lo}")
         if self.height < 24:
             raise ConfigError(f"EvalConfig.height={self.height}; allowed: >= 24")
+        check_image_size(self.width, self.height)  # the renderer's upper limit, before any worker starts
         if self.restab_threshold is not None and not 0.0 < self.restab_threshold <= 1.0:
             raise ConfigError(f"EvalConfig.restab_threshold={self.restab_threshold}; allowed: (0, 1]")
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from buds.data.atomic import atomic_write_text
 from buds.data.restab import read_restab_set
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
@@ -134,7 +135,7 @@ def calibrate(run_dir: str | os.PathLike) -> dict:
     save_checkpoint(run_dir, model, config)
     path = Path(run_dir) / "metrics.json"
     old = json.loads(path.read_text()) if path.exists() else {}
-    path.write_text(json.dumps({**old, **metrics}, indent=2))
+    atomic_write_text(path, json.dumps({**old, **metrics}, indent=2))
     return metrics
 
 
