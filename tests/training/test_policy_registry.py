@@ -305,3 +305,21 @@ def test_registration_is_checked(toy):
         _toy_spec(name="Toy Linear")
     with pytest.raises(ConfigError, match="built in"):
         unregister_policy("bc_rnn")
+
+
+def test_reproduce_overrides_pick_the_policy(episodes, tmp_path):
+    """``ReproduceConfig.overrides[kind]["policy"]`` reaches the training of that role (tiny preset)."""
+    from buds.pipeline.reproduce import ReproduceConfig, train_stage
+
+    config = ReproduceConfig(
+        preset="tiny",
+        out=tmp_path,
+        only_methods=("monolithic",),
+        progress=False,
+        overrides={"monolithic": {"policy": "chunk", "batch_size": 4}},
+    )
+    folders = train_stage(config, "marker_cap", {"bimanual": episodes[14]})
+    assert set(folders) == {"monolithic"}
+    net, trained = load_model(folders["monolithic"])
+    assert trained.policy == "chunk" and type(net).__name__ == "ChunkNet" and trained.steps_per_epoch == 2
+    assert type(load_bc_policy(folders["monolithic"], (14,))).__name__ == "ChunkPolicy"
