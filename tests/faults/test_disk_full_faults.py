@@ -64,9 +64,9 @@ def test_json_write_on_a_full_disk_keeps_the_previous_file(tmp_path, monkeypatch
 def test_episode_append_on_a_full_disk_keeps_the_finished_episodes(tmp_path, monkeypatch):
     path = tmp_path / "ep.hdf5"
     writer = EpisodeWriter(path, {"env_name": "test"})
-    for _ in range(2):
+    for e in range(2):
         for t in range(3):
-            writer.add_step({"proprio": np.full(4, t, np.float32)}, np.zeros(3), 0.0, t == 2)
+            writer.add_step({"proprio": np.full(4, 10 * e + t, np.float32)}, np.zeros(3), 0.0, t == 2)
         writer.end_episode()
     for _ in range(3):
         writer.add_step({"proprio": np.zeros(4, np.float32)}, np.zeros(3))
