@@ -95,8 +95,11 @@ def dry_run_config(tmp_path, models_dir):
 
 def test_dry_run_runs_a_whole_episode_of_algorithm_1(dry_run_config, tmp_path, capsys):
     out = tmp_path / "out"
-    rc = main(["run-real", "--config", str(dry_run_config), "--dry-run", "--clock", "simulated", "--out", str(out)])
+    record = tmp_path / "rollouts.hdf5"
+    argv = ["run-real", "--config", str(dry_run_config), "--dry-run", "--clock", "simulated", "--out", str(out)]
+    rc = main(argv + ["--record", str(record)])
     printed = capsys.readouterr().out
+    rollouts = record
     record = json.loads((out / "episode.json").read_text())
     assert rc == 0, (printed, record["safety_stop"], record["log"]["reason"])
     states = [e["state"] for e in record["log"]["events"]]
@@ -108,6 +111,16 @@ def test_dry_run_runs_a_whole_episode_of_algorithm_1(dry_run_config, tmp_path, c
     assert record["log"]["reason"] == "step budget of 150 exhausted" and record["safety_stop"] == ""
     assert "[dry run]" in printed and "calibrated 0.0 days ago" in printed
     assert "episode ended failed after 150 steps" in printed
+    # the acting steps were recorded for labelling the restabilize frame (buds annotate --episodes)
+    from buds.data.episodes import read_episodes
+    from buds.data.validate import validate
+
+    assert validate(rollouts) == []
+    (ep,) = read_episodes(rollouts)
+    assert len(ep) == states.count("act") - sum(
+        1 for e in record["log"]["events"] if e["state"] == "act" and e["restab"]
+    )
+    assert ep.obs["overhead_rgb"].shape[1:] == (H, W, 3) and ep.actions.shape[1] == 3
 
 
 def test_old_calibration_is_refused_by_the_checklist(dry_run_config, tmp_path, capsys):

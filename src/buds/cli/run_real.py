@@ -18,6 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/real"), help="folder for episode.json")
     p.add_argument("--dry-run", action="store_true", help="fake UR controllers and the config's recorded_frames")
     p.add_argument("--clock", default="system", help="system | simulated (dry runs only: as fast as possible)")
+    p.add_argument("--record", type=Path, default=None, help="append the acting steps to this episode file")
     p.add_argument("--yes", action="store_true", help="confirm the operator checklist items without asking")
     p.add_argument("--print-config", action="store_true", help="print the default config file and exit")
 
@@ -43,7 +44,9 @@ def main(args: argparse.Namespace) -> int:
     operator = None if args.dry_run else KeyboardOperator(sys.stdin)
     if not args.dry_run:
         print("keys (then Enter): d = task done, r = the actor lets go; Ctrl-C stops both arms")
-    episode = run(RunRealConfig(args.config, args.out, args.dry_run, args.clock), ask=ask, operator=operator)
+    episode = run(
+        RunRealConfig(args.config, args.out, args.dry_run, args.clock, args.record), ask=ask, operator=operator
+    )
     log = episode.log
     print(f"episode ended {log.final_state} after {log.steps} steps: {log.reason}")
     if episode.safety_stop:

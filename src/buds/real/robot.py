@@ -26,12 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from buds.errors import SafetyError
+from buds.errors import SafetyError, UnknownNameError
 from buds.keys import EE_POSE, PROPRIO, TCP_OFFSET, depth_key, image_key
+from buds.real import kinematics
 from buds.real.calibration_file import CameraCalibration
 from buds.real.cameras import CameraSource, Frame
 from buds.real.clock import Clock
 from buds.real.config import RealConfig
+from buds.real.kinematics import skeleton_distance
 from buds.real.limits import ARMS
 from buds.real.operator import NoOperator, Operator
 from buds.real.pose import matrix_to_quat, rotation_angle, rotvec_to_matrix, step_towards
@@ -64,6 +66,7 @@ def _records_safety(method):
     return wrapper
 
 
+FIRST_FRAME_TIMEOUT_S = 5.0
 GRIPPER_STEPS = 8  # control steps a Robotiq 2F-85 needs to close or open fully
 ARRIVED_M, ARRIVED_RAD = 1e-3, 1e-2
 _QUAT_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
@@ -119,6 +122,8 @@ class URBimanualRobot:
         self._holding_tool = bool(config.actor_holds_tool)
         self._infos: dict[str, CameraInfo] = {}
         self.safety_error: SafetyError | None = None
+        self.recorder = None  # an EpisodeWriter: every acting step's observation and action (restab labelling)
+        self._last_obs: dict[str, np.ndarray] | None = None
 
     @property
     def actor_space(self) -> str:
@@ -136,6 +141,12 @@ class URBimanualRobot:
             cam.start()
             K, w, h = cam.intrinsics()
             self._infos[name] = CameraInfo(name, K, self.calibration[name].T_world_cam.copy(), w, h)
+        t0 = self.clock.now()
+        while any(f is None for f in self._frames().values()):  # a RealSense takes a moment to deliver
+            if self.clock.now() - t0 > FIRST_FRAME_TIMEOUT_S:
+                silent = [n for n, f in self._frames().items() if f is None]
+                raise StaleDataError(f"cameras {silent} delivered no frame within {FIRST_FRAME_TIMEOUT_S} s")
+            self.clock.sleep(0.01)
         if go_home:
             for arm in self.arms.values():
                 arm.move_home()
@@ -175,12 +186,11 @@ class URBimanualRobot:
         obs[PROPRIO] = np.array(proprio, np.float32)
         obs[EE_POSE] = np.array(pose, np.float32)
         obs[TCP_OFFSET] = obs[EE_POSE][7:10] - obs[EE_POSE][0:3]
+        self._last_obs = obs
         return obs
 
     def camera(self, name: str) -> CameraInfo:
         if name not in self._infos:
-            from buds.errors import UnknownNameError
-
             raise UnknownNameError("camera", name, self._infos)
         return self._infos[name]
 
@@ -252,8 +262,6 @@ class URBimanualRobot:
                 next_sk[a] = arm.skeleton_at(q_next)
             else:
                 next_sk[a] = now_sk[a]
-        from buds.real.kinematics import skeleton_distance
-
         before = skeleton_distance(now_sk["left"], now_sk["right"])
         after = skeleton_distance(next_sk["left"], next_sk["right"])
         if after < before:  # moving apart is always allowed (a cell started too close can be backed out of)
@@ -403,8 +411,6 @@ class URBimanualRobot:
         if self.arms[arm].gripper_closed:
             return MotionResult(True, 0, f"{role} holds something; not moved")
         start = self.steps
-        from buds.real import kinematics
-
         a = self.arms[arm]
         home = a.T_world_base @ kinematics.tcp(np.asarray(a.config.home_q), a.T_flange_tcp)
         ok = self._move_to({arm: home})
@@ -436,6 +442,8 @@ class URBimanualRobot:
         zero = np.zeros(3)
         dpos, drot = (a, zero) if self.config.action_space == "xyz" else (zero, a)
         self._delta(self.actor, dpos, drot, obs_stamp=self._obs_stamp)
+        if self.recorder is not None and self._last_obs is not None:
+            self.recorder.add_step(self._last_obs, a.astype(np.float32))
 
     @_records_safety
     def act_bimanual(self, action14: np.ndarray) -> None:

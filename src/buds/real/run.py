@@ -33,12 +33,15 @@ class RunRealConfig:
         out: folder for ``episode.json`` (the loop's log, the checklist, the safety stop).
         dry_run: fake UR controllers and ``recorded_frames`` instead of the cell.
         clock: ``system`` (real time) or ``simulated`` (a dry run as fast as the models allow; dry runs only).
+        record: an episode file the acting steps (observation, action) are appended to, for labelling the
+            restabilize frame afterwards (``buds annotate --episodes``); ``None``: nothing recorded.
     """
 
     config: Path
     out: Path
     dry_run: bool = False
     clock: str = "system"
+    record: Path | None = None
 
     def __post_init__(self) -> None:
         if self.clock not in CLOCKS:
@@ -113,7 +116,17 @@ def run(
     except BaseException:
         robot.stop()
         raise
+    writer = None
+    if args.record is not None:
+        from buds.data.episodes import EpisodeWriter
+
+        writer = EpisodeWriter(
+            args.record, env_meta={"env_name": "real", "config": str(args.config), "dry_run": args.dry_run}
+        )
+        robot.recorder = writer
     episode = run_episode(robot, components)
+    if writer is not None and writer.pending_steps:
+        writer.end_episode({"final_state": episode.log.final_state, "reason": episode.log.reason})
     os.makedirs(args.out, exist_ok=True)
     record = {
         "dry_run": args.dry_run,
