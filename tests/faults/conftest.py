@@ -2,17 +2,9 @@
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
-
 import pytest
 
 from buds.cli.main import main
-
-
-def digest(path: Path) -> str:
-    """SHA-256 of a file (to show a file was left exactly as it was)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ from buds.data.keypoints import read_keypoint_set
 from buds.data.lock import WriterLock
 from buds.data.validate import validate
 from buds.errors import ConfigError, LockError
-from faults.conftest import digest
+from faults.files import digest
 
 TASK = "marker_cap"
 

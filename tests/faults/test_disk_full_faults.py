@@ -15,7 +15,7 @@ from buds.data.episodes import EpisodeWriter, read_episodes
 from buds.data.validate import validate
 from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet
 from buds.training import checkpoint, load_model, preset_config
-from faults.conftest import digest
+from faults.files import digest
 
 
 def _disk_full(*args, **kwargs):
