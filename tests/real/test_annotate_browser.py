@@ -2,14 +2,12 @@
 which ``.ci/run`` installs): open the page, click a keypoint, mark a frame, reload, save, validate the file.
 
 A missing browser FAILS this test (it does not skip): the tool's page is only tested here.
-Set ``BUDS_UPDATE_SCREENSHOT=1`` to rewrite docs/annotate.png from the keypoint page.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,7 +31,6 @@ FLAGS = (
     "--disable-sync",
     "--window-size=900,760",
 )
-DOCS = Path(__file__).resolve().parents[2] / "docs"
 
 
 @pytest.fixture
@@ -103,8 +100,7 @@ def test_keypoints_in_the_browser(browser, tmp_path, capsys):
         browser.refresh()  # the page reloads its state from the server: same item, same label
         _text(browser, "status", "item 2 / 3, labelled 2")
         assert browser.find_element(By.ID, "mark").is_displayed()
-        if os.environ.get("BUDS_UPDATE_SCREENSHOT"):
-            browser.save_screenshot(str(DOCS / "annotate.png"))
+        assert browser.get_screenshot_as_png()[:4] == b"\x89PNG"
         browser.find_element(By.ID, "save").click()
         _text(browser, "status", "saved 2 to")
     finally:

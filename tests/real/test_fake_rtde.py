@@ -118,3 +118,14 @@ def test_fake_interfaces_use_ur_rtde_names():
     ):
         names = [n for n in dir(fake) if not n.startswith("_")]
         assert [n for n in names if not hasattr(real, n)] == []
+
+
+def test_park_lets_go_and_goes_home(cell):
+    from buds.real import kinematics
+
+    assert cell.robot.hold(np.array([-0.1, 0.5, 0.05])).success
+    result = cell.robot.park("stabilizer")
+    arm = cell.robot.arms["left"]
+    home = arm.T_world_base @ kinematics.tcp(np.asarray(arm.config.home_q), arm.T_flange_tcp)
+    assert result.success and cell.arm("stabilizer").gripper_pos == 0
+    np.testing.assert_allclose(arm.read().T_world_tcp[:3, 3], home[:3, 3], atol=1.5e-3)

@@ -417,6 +417,16 @@ class URBimanualRobot:
         return MotionResult(ok, self.steps - start, "" if ok else "did not reach the home pose")
 
     @_records_safety
+    def park(self, role: str) -> MotionResult:
+        """Let go, lift, and move the ``"actor"`` or ``"stabilizer"`` to its home pose."""
+        arm = {"actor": self.actor, "stabilizer": self.stab}[role]
+        start = self.steps
+        self._lift_and_home(arm)
+        if role == "actor":
+            self._holding_tool = False
+        result = self.clear_view(role)
+        return MotionResult(result.success, self.steps - start, result.reason)
+
     def _delta(self, arm: str, dpos: np.ndarray, drot: np.ndarray, obs_stamp: float | None = None) -> None:
         """One step of Δ position (m, world) and Δ rotation (axis-angle rad, world) for ``arm``, checked: a
         non-finite or oversized delta raises before anything moves."""
