@@ -13,6 +13,7 @@ import torch
 from buds.data import atomic
 from buds.data.episodes import EpisodeWriter, read_episodes
 from buds.data.validate import validate
+from buds.errors import CheckpointError, DatasetError
 from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet
 from buds.training import checkpoint, load_model, preset_config
 from faults.files import digest
@@ -44,7 +45,7 @@ def test_checkpoint_save_on_a_full_disk_keeps_the_previous_checkpoint(tmp_path, 
     monkeypatch.setattr(checkpoint, "save_file", half_written)
     with torch.no_grad():
         next(model.parameters()).add_(1.0)  # a newer model that could not be written
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(CheckpointError, match="No space left.*the previous checkpoint is intact"):
         checkpoint.save_checkpoint(tmp_path, model, config)
     assert {name: digest(tmp_path / name) for name in before} == before
     assert _leftovers(tmp_path) == []
@@ -71,7 +72,7 @@ def test_episode_append_on_a_full_disk_keeps_the_finished_episodes(tmp_path, mon
     for _ in range(3):
         writer.add_step({"proprio": np.zeros(4, np.float32)}, np.zeros(3))
     monkeypatch.setattr(h5py.Group, "create_dataset", _disk_full)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(DatasetError, match="data/demo_2: cannot be written.*No space left"):
         writer.end_episode()
     monkeypatch.undo()
     assert [str(p) for p in validate(path)] == [

@@ -61,21 +61,29 @@ def append_group(
     """Append group ``data/<name>`` to ``path``; ``write(group)`` fills it and returns its number of samples.
 
     ``after(file)`` runs once the group has its final name (e.g. to rewrite the train/valid masks).
+
+    Raises:
+        DatasetError: the write failed (a full disk, an unwritable file); the units already there are intact.
     """
-    with h5py.File(path, "a") as f:
-        data = f[keys.DATA]
-        tmp = INCOMPLETE_PREFIX + name
-        if tmp in data:
-            del data[tmp]
-        if name in data:
-            raise DatasetError(f"{path}: group data/{name} already exists")
-        n = write(data.create_group(tmp))
-        f.flush()
-        data.move(tmp, name)
-        data.attrs[keys.TOTAL] = int(data.attrs.get(keys.TOTAL, 0)) + int(n)
-        if after is not None:
-            after(f)
-        f.flush()
+    try:
+        with h5py.File(path, "a") as f:
+            data = f[keys.DATA]
+            tmp = INCOMPLETE_PREFIX + name
+            if tmp in data:
+                del data[tmp]
+            if name in data:
+                raise DatasetError(f"{path}: group data/{name} already exists")
+            n = write(data.create_group(tmp))
+            f.flush()
+            data.move(tmp, name)
+            data.attrs[keys.TOTAL] = int(data.attrs.get(keys.TOTAL, 0)) + int(n)
+            if after is not None:
+                after(f)
+            f.flush()
+    except OSError as exc:
+        raise DatasetError(
+            f"{path}: data/{name}: cannot be written ({exc}); the units written before are intact"
+        ) from exc
 
 
 def drop_units(path: str | os.PathLike, prefix: str, keep: int) -> int:

@@ -83,6 +83,7 @@ def save_checkpoint(out: str | os.PathLike, model: nn.Module, train_config, extr
 
     Raises:
         TrainingError: the model holds NaN or inf; nothing is written.
+        CheckpointError: a write failed (a full disk); see the message for what is left.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,7 +96,10 @@ def save_checkpoint(out: str | os.PathLike, model: nn.Module, train_config, extr
         save_file(state, str(tmp), metadata=header)
         digest.append(sha256(tmp))
 
-    atomic_write(out / MODEL_FILE, write)
+    try:
+        atomic_write(out / MODEL_FILE, write)
+    except OSError as exc:
+        raise CheckpointError(f"{out}: cannot write {MODEL_FILE} ({exc}); the previous checkpoint is intact") from exc
     meta = {
         "model_class": type(model).__name__,
         "model": dataclasses.asdict(model.config),
@@ -104,7 +108,12 @@ def save_checkpoint(out: str | os.PathLike, model: nn.Module, train_config, extr
         HASH_KEY: digest[0],
         **(extra or {}),
     }
-    atomic_write_text(out / CONFIG_FILE, json.dumps(meta, indent=2))
+    try:
+        atomic_write_text(out / CONFIG_FILE, json.dumps(meta, indent=2))
+    except OSError as exc:  # the new weights are in place but the old config.json's hash no longer matches them
+        raise CheckpointError(
+            f"{out}: cannot write {CONFIG_FILE} ({exc}); the checkpoint no longer verifies, save it again"
+        ) from exc
 
 
 def save_resume_state(out: str | os.PathLike, model: nn.Module, optimizer: torch.optim.Optimizer, state: dict) -> None:
