@@ -137,7 +137,10 @@ def run_trial(env: BudsEnv, method: Method, seed: int, max_steps: int = 0, video
                 video.attach(loop)
             log = loop.run()
     except Exception as exc:  # any failure inside a trial is that trial's recorded failure, with its reason
-        logging.getLogger(__name__).exception("trial with seed %d raised", seed)
+        log = logging.getLogger(__name__)  # the traceback only at DEBUG: the reason is in the trial's result
+        log.warning(
+            "trial with seed %d raised %s: %s", seed, type(exc).__name__, exc, exc_info=log.isEnabledFor(logging.DEBUG)
+        )
         reason = f"{type(exc).__name__}: {exc}"
         log = EpisodeLog(final_state=LoopState.FAILED.value, end_cause=EndCause.EXCEPTION.value, reason=reason)
     states = ("act",) if method.is_direct else ("act", "restabilize")

@@ -44,7 +44,7 @@ def run_direct(robot: BimanualRobot, policy: Policy, limits: CommandLimits | Non
     except SafetyError as exc:
         cause, reason = EndCause.COMMAND_REFUSED, str(exc)
     except Exception as exc:  # any failure inside a trial is that trial's recorded failure, with its reason
-        log.exception("episode raised")
+        log.warning("episode raised %s: %s", type(exc).__name__, exc, exc_info=log.isEnabledFor(logging.DEBUG))
         cause, reason = EndCause.EXCEPTION, f"{type(exc).__name__}: {exc}"
     done = cause is None and robot.is_done()
     if cause is None:

@@ -251,7 +251,7 @@ class StabilizeActLoop:
             self._event(refused=True, note=str(exc))
             self._end(LoopState.FAILED, str(exc), EndCause.COMMAND_REFUSED)
         except Exception as exc:  # any failure inside a trial is that trial's recorded failure, with its reason
-            log.exception("episode raised")
+            log.warning("episode raised %s: %s", type(exc).__name__, exc, exc_info=log.isEnabledFor(logging.DEBUG))
             self._end(LoopState.FAILED, f"{type(exc).__name__}: {exc}", EndCause.EXCEPTION)
         self.log.steps = self.robot.steps
         self.log.progress = self.robot.progress()
