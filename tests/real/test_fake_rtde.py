@@ -129,3 +129,30 @@ def test_park_lets_go_and_goes_home(cell):
     home = arm.T_world_base @ kinematics.tcp(np.asarray(arm.config.home_q), arm.T_flange_tcp)
     assert result.success and cell.arm("stabilizer").gripper_pos == 0
     np.testing.assert_allclose(arm.read().T_world_tcp[:3, 3], home[:3, 3], atol=1.5e-3)
+
+
+def test_connect_refuses_an_arm_far_from_home_and_steps_a_near_one_home(tmp_path):
+    from buds.errors import SafetyError
+    from buds.real import kinematics
+
+    from .cell import Cell
+
+    def displaced(cell, dx):
+        s = cell.arm("actor")
+        T = kinematics.tcp(s.q, s.T_flange_tcp)
+        T[0, 3] += dx
+        s.q = kinematics.inverse(T, s.q, s.T_flange_tcp)
+
+    c = Cell(tmp_path)
+    displaced(c, 0.05)
+    c.robot.connect()  # 5 cm away: stepped home, 1 cm per step, every step checked
+    moves = c.sent("actor")
+    assert 5 <= len(moves) <= 6 and all(
+        np.linalg.norm(b[2][:3] - a[2][:3]) <= 0.01 + 1e-9 for a, b in zip(moves, moves[1:])
+    )
+    arm = c.robot.arms["right"]
+    home = arm.T_world_base @ kinematics.tcp(np.asarray(arm.config.home_q), arm.T_flange_tcp)
+    np.testing.assert_allclose(arm.read().T_world_tcp[:3, 3], home[:3, 3], atol=1.5e-3)
+    displaced(c, 0.35)
+    with pytest.raises(SafetyError, match="jog it within 0.3 m"):
+        c.robot.connect()

@@ -67,6 +67,7 @@ def _records_safety(method):
 
 
 FIRST_FRAME_TIMEOUT_S = 5.0
+HOME_REACH_M = 0.3  # connect() moves an arm home only from this close
 GRIPPER_STEPS = 8  # control steps a Robotiq 2F-85 needs to close or open fully
 ARRIVED_M, ARRIVED_RAD = 1e-3, 1e-2
 _QUAT_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
@@ -147,10 +148,27 @@ class URBimanualRobot:
                 silent = [n for n, f in self._frames().items() if f is None]
                 raise StaleDataError(f"cameras {silent} delivered no frame within {FIRST_FRAME_TIMEOUT_S} s")
             self.clock.sleep(0.01)
-        if go_home:
-            for arm in self.arms.values():
-                arm.move_home()
         self._read_all()
+        if go_home:
+            self._go_home()
+
+    def _home(self, arm: str) -> np.ndarray:
+        a = self.arms[arm]
+        return a.T_world_base @ kinematics.tcp(np.asarray(a.config.home_q), a.T_flange_tcp)
+
+    @_records_safety
+    def _go_home(self) -> None:
+        """Both arms to their home TCP poses in checked, bounded steps (no unchecked joint move); an arm far
+        from home is refused: the operator jogs it closer first."""
+        for arm in ARMS:
+            d = float(np.linalg.norm(self._readings[arm].T_world_tcp[:3, 3] - self._home(arm)[:3, 3]))
+            if d > HOME_REACH_M:
+                raise SafetyError(
+                    f"{arm} arm is {d:.2f} m from its home pose; jog it within {HOME_REACH_M} m of home_q on the "
+                    f"pendant (or fix arms.{arm}.home_q) and start again"
+                )
+        if not self._move_to({arm: self._home(arm) for arm in ARMS}):
+            raise SafetyError("the arms did not reach their home poses")
 
     def stop(self) -> None:
         """Both arms: ``servoStop`` and ``stopScript`` (never raises)."""
@@ -165,6 +183,7 @@ class URBimanualRobot:
     def _frames(self) -> dict[str, Frame | None]:
         return {n: c.latest() for n, c in self.cameras.items()}
 
+    @_records_safety
     def observe(self) -> dict[str, np.ndarray]:
         obs: dict[str, np.ndarray] = {}
         stamps = []
@@ -383,7 +402,7 @@ class URBimanualRobot:
         ok = self.arms[arm].object_detected()
         return MotionResult(ok, self.steps - start, "" if ok else "the gripper closed on nothing")
 
-    def _lift_and_home(self, arm: str) -> MotionResult:
+    def _open_and_lift(self, arm: str) -> MotionResult:
         start = self.steps
         self._gripper(arm, False)
         up = self._readings[arm].T_world_tcp.copy()
@@ -396,7 +415,7 @@ class URBimanualRobot:
         return self._grasp(self.stab, point_world)
 
     def release(self) -> MotionResult:
-        return self._lift_and_home(self.stab)
+        return self._open_and_lift(self.stab)
 
     def move_stabilizer(self, dxyz: np.ndarray) -> None:
         self._delta(self.stab, np.asarray(dxyz, float).reshape(-1)[:3], np.zeros(3))
@@ -411,22 +430,20 @@ class URBimanualRobot:
         if self.arms[arm].gripper_closed:
             return MotionResult(True, 0, f"{role} holds something; not moved")
         start = self.steps
-        a = self.arms[arm]
-        home = a.T_world_base @ kinematics.tcp(np.asarray(a.config.home_q), a.T_flange_tcp)
-        ok = self._move_to({arm: home})
+        ok = self._move_to({arm: self._home(arm)})
         return MotionResult(ok, self.steps - start, "" if ok else "did not reach the home pose")
 
-    @_records_safety
     def park(self, role: str) -> MotionResult:
         """Let go, lift, and move the ``"actor"`` or ``"stabilizer"`` to its home pose."""
         arm = {"actor": self.actor, "stabilizer": self.stab}[role]
         start = self.steps
-        self._lift_and_home(arm)
+        self._open_and_lift(arm)
         if role == "actor":
             self._holding_tool = False
         result = self.clear_view(role)
         return MotionResult(result.success, self.steps - start, result.reason)
 
+    @_records_safety
     def _delta(self, arm: str, dpos: np.ndarray, drot: np.ndarray, obs_stamp: float | None = None) -> None:
         """One step of Δ position (m, world) and Δ rotation (axis-angle rad, world) for ``arm``, checked: a
         non-finite or oversized delta raises before anything moves."""
@@ -494,7 +511,7 @@ class URBimanualRobot:
 
     def release_actor(self) -> MotionResult:
         self._holding_tool = False
-        return self._lift_and_home(self.actor)
+        return self._open_and_lift(self.actor)
 
     def is_done(self) -> bool:
         return self.operator.done_requested()

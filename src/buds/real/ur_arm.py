@@ -217,15 +217,10 @@ class URArm:
     def kick(self) -> None:
         self._call(self.control.kickWatchdog)
 
-    def move_home(self) -> None:
-        """Joint move to the home pose (start of a run; the operator watches it)."""
-        if not self._call(self.control.moveJ, list(self.config.home_q), 0.3, 0.5, False):
-            self.check_safety()
-            raise SafetyError(f"{self.name} arm: moveJ to the home pose was refused")
-        self.last_target = None
-
     def stop(self) -> None:
         """``servoStop`` then ``stopScript``; never raises (it runs in ``finally`` blocks)."""
+        if self.control is None:  # never connected
+            return
         for what in ("servoStop", "stopScript"):
             try:
                 getattr(self.control, what)()
