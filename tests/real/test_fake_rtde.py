@@ -148,7 +148,7 @@ def test_connect_refuses_an_arm_far_from_home_and_steps_a_near_one_home(tmp_path
     c.robot.connect()  # 5 cm away: stepped home, 1 cm per step, every step checked
     moves = c.sent("actor")
     assert 5 <= len(moves) <= 6 and all(
-        np.linalg.norm(b[2][:3] - a[2][:3]) <= 0.01 + 1e-9 for a, b in zip(moves, moves[1:])
+        np.linalg.norm(b[2][:3] - a[2][:3]) <= 0.01 + 1e-9 for a, b in zip(moves, moves[1:], strict=False)
     )
     arm = c.robot.arms["right"]
     home = arm.T_world_base @ kinematics.tcp(np.asarray(arm.config.home_q), arm.T_flange_tcp)
