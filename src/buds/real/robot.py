@@ -1,7 +1,7 @@
 """Two UR arms and RealSense (or recorded) cameras as a :class:`~buds.runtime.interface.BimanualRobot`.
 
 Every motion is a sequence of 10 Hz control steps through :meth:`URBimanualRobot._step`, the one place a
-command reaches an arm. Each step, in order:
+command reaches an arm (its checks are :class:`~buds.real.gate.CommandGate`'s). Each step, in order:
 
 1. both arms' safety modes (a protective or emergency stop raises :class:`ProtectiveStopError`; never unlocked)
    and control scripts (stopped: the RTDE watchdog tripped, the loop had stalled);
@@ -33,19 +33,11 @@ from buds.real.calibration_file import CameraCalibration
 from buds.real.cameras import CameraSource, Frame
 from buds.real.clock import Clock
 from buds.real.config import RealConfig
-from buds.real.kinematics import skeleton_distance
+from buds.real.gate import CommandGate
 from buds.real.limits import ARMS
 from buds.real.operator import NoOperator, Operator
 from buds.real.pose import matrix_to_quat, rotation_angle, rotvec_to_matrix, step_towards
-from buds.real.safety import (
-    StaleDataError,
-    check_arm_distance,
-    check_finite,
-    check_speed,
-    check_step,
-    check_workspace,
-    is_fresh,
-)
+from buds.real.safety import StaleDataError, check_finite, check_step, check_workspace
 from buds.real.ur_arm import ArmReading, LinkDown, RTDEFactory, URArm
 from buds.runtime.interface import CameraInfo, MotionResult
 
@@ -117,7 +109,7 @@ class URBimanualRobot:
         self.R_grasp = rotvec_to_matrix(config.grasp_rotvec_world)
         self.steps, self.budget = 0, int(config.budget_steps)
         self.held_steps = self.reconnects = 0
-        self._stale_since: float | None = None
+        self.gate = CommandGate(self.L, clock)
         self._obs_stamp: float | None = None
         self._readings: dict[str, ArmReading] = {}
         self._holding_tool = bool(config.actor_holds_tool)
@@ -222,70 +214,6 @@ class URBimanualRobot:
         return self._read_all()[self.stab].T_world_tcp[:3, 3].copy()
 
     # --- the one control step ---------------------------------------------------------------------------
-    def _fresh(self, readings: dict[str, ArmReading], obs_stamp: float | None) -> str:
-        """Empty when every input is fresh, else what is stale."""
-        now = self.clock.now()
-        for a, r in readings.items():
-            if not is_fresh(r.fresh_at_s, now, self.L.max_state_age_s):
-                return f"{a} arm state"
-        for name, frame in self._frames().items():
-            if frame is None or not is_fresh(frame.stamp_s, now, self.L.max_frame_age_s):
-                return f"camera {name!r}"
-        if obs_stamp is not None and not is_fresh(obs_stamp, now, self.L.max_frame_age_s):
-            return "the observation the action was computed from"
-        return ""
-
-    def _hold(self, why: str) -> None:
-        now = self.clock.now()
-        if self._stale_since is None:
-            self._stale_since = now
-            log.warning("holding still: %s", why)
-        self.held_steps += 1
-        if now - self._stale_since > self.L.max_hold_s:
-            self.stop()
-            raise StaleDataError(
-                f"{why} stale for {now - self._stale_since:.2f} s (limits.max_hold_s={self.L.max_hold_s}); "
-                f"both arms stopped"
-            )
-
-    def _check_target(self, a: str, T: np.ndarray, reading: ArmReading) -> None:
-        name = f"{a} arm target"
-        check_finite(name, T)
-        ref = self.arms[a].last_target if self.arms[a].last_target is not None else reading.T_world_tcp
-        check_step(
-            name, T[:3, 3] - ref[:3, 3], rotation_angle(ref[:3, :3], T[:3, :3]), self.L.max_step_m, self.L.max_step_rad
-        )
-        check_speed(
-            f"{name} (commanded)",
-            np.linalg.norm(T[:3, 3] - reading.T_world_tcp[:3, 3]),
-            self.L.control_period_s,
-            self.L.max_speed_m_s,
-        )
-        check_speed(
-            f"{a} arm (measured)",
-            reading.speed_m_s * self.L.control_period_s,
-            self.L.control_period_s,
-            self.L.max_speed_m_s,
-        )
-        check_workspace(name, T[:3, 3], *self.L.box(a))
-
-    def _check_distance(self, targets: dict[str, np.ndarray], readings: dict[str, ArmReading]) -> None:
-        now_sk, next_sk = {}, {}
-        for a, arm in self.arms.items():
-            q = readings[a].q
-            now_sk[a] = arm.skeleton_at(q)
-            if a in targets:
-                q_next = arm.ik(targets[a], q)
-                if q_next is None:
-                    raise SafetyError(f"{a} arm target {np.round(targets[a][:3, 3], 3).tolist()} m has no IK solution")
-                next_sk[a] = arm.skeleton_at(q_next)
-            else:
-                next_sk[a] = now_sk[a]
-        before = skeleton_distance(now_sk["left"], now_sk["right"])
-        after = skeleton_distance(next_sk["left"], next_sk["right"])
-        if after < before:  # moving apart is always allowed (a cell started too close can be backed out of)
-            check_arm_distance(next_sk["left"], next_sk["right"], self.L.min_arm_distance_m)
-
     @_records_safety
     def _step(self, plan, grippers: dict[str, bool] | None = None, obs_stamp: float | None = None) -> bool:
         """One control step. ``plan(readings) -> {arm: T_world_tcp}`` computes the targets from this step's
@@ -300,18 +228,23 @@ class URBimanualRobot:
             for arm in self.arms.values():
                 arm.check_safety()
             readings = self._read_all()
-            stale = self._fresh(readings, obs_stamp)
+            stale = self.gate.stale(readings, self._frames(), obs_stamp)
             if stale:
-                self._hold(stale)
+                self.held_steps += 1
+                try:
+                    self.gate.hold(stale)
+                except StaleDataError:
+                    self.stop()
+                    raise
                 self._kick()
                 return self._wait(t0, False)
-            self._stale_since = None
+            self.gate.fresh_again()
             generations = {a: arm.generation for a, arm in self.arms.items()}
             targets = {a: np.asarray(T, float) for a, T in plan(readings).items()}
             for a, T in targets.items():
-                self._check_target(a, T, readings[a])
+                self.gate.check_target(a, T, readings[a], self.arms[a].last_target)
             if targets:
-                self._check_distance(targets, readings)
+                self.gate.check_distance(self.arms, targets, readings)
             for a, T in targets.items():
                 self.arms[a].servo(T, generations[a])
             for a, closed in (grippers or {}).items():
@@ -369,7 +302,13 @@ class URBimanualRobot:
         )
 
     def _gripper(self, arm: str, closed: bool) -> None:
-        self._step(lambda r: {}, grippers={arm: closed})
+        """Open or close, then wait for the fingers; a step that held (stale data) sends the command again."""
+        tries = int(np.ceil(self.L.max_hold_s / self.L.control_period_s)) + self.L.reconnect_tries + 2
+        for _ in range(tries):  # stale data alone ends the run within max_hold_s; this bounds link flapping too
+            if self._step(lambda r: {}, grippers={arm: closed}):
+                break
+        else:
+            raise SafetyError(f"{arm} gripper command could not be sent in {tries} steps")
         for _ in range(GRIPPER_STEPS - 1):
             self._step(lambda r: {})
 
