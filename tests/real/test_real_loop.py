@@ -251,3 +251,23 @@ def test_stale_robot_state_holds_then_stops(cell):
 def test_the_loop_is_the_runtimes(cell):
     loop = StabilizeActLoop(cell.robot, components(Scripted([DOWN])))
     assert type(loop).__module__ == "buds.runtime.loop"
+
+
+def test_actor_pregrasps_with_f_g_then_acts(tmp_path):
+    from buds.real.config import RealConfig
+
+    from .cell import Point
+
+    c = Cell(tmp_path, config=RealConfig(actor_holds_tool=False, budget_steps=150))
+    comps = components(Scripted([(0.0, 0.0, 0.002)]))  # lift what it grasped
+    grasp = np.array([0.12, 0.5, 0.05])
+    comps.grasp = Point(pixel_of(grasp))
+    result = run_episode(c.robot, comps)
+    states = [e.state for e in result.log.events]
+    assert result.ok and "pregrasp" in states and states.count("act") > 10, (result.safety_stop, states)
+    grasp_event = next(e for e in result.log.events if e.state == "pregrasp")
+    assert grasp_event.success and np.allclose(grasp_event.point_world, grasp, atol=1e-6)
+    assert c.arm("actor").gripper_pos == 255  # closed on the tool, then every acting step lifted it 2 mm
+    actor = c.robot.arms[c.config.actor_arm].read().T_world_tcp[:3, 3]
+    acted = sum(1 for e in result.log.events if e.state == "act" and e.latency_ms is not None and not e.note)
+    np.testing.assert_allclose(actor, grasp + [0, 0, 0.002 * acted], atol=0.0025)
