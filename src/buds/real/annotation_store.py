@@ -122,6 +122,14 @@ class AnnotationStore:
             raise PermissionError(f"{name!r} is not an image of {self.root}")
         return path
 
+    def depth_path(self, name: str) -> Path | None:
+        """The depth file beside image ``name``: ``<stem>_depth.npy`` (``000000_rgb.png`` -> ``000000_depth.npy``,
+        as in a recorded-frames folder; ``a.png`` -> ``a_depth.npy``), or ``None``."""
+        stem = self.image_path(name).stem
+        base = stem[: -len("_rgb")] if stem.endswith("_rgb") else stem
+        path = self.root / f"{base}_depth.npy"
+        return path if path.is_file() else None
+
     def image(self, name: str) -> np.ndarray:
         return iio.imread(self.image_path(name))[..., :3]
 
@@ -253,10 +261,8 @@ class AnnotationStore:
             raise DatasetError("no image has a keypoint yet; click one before saving")
         writer = KeypointSetWriter(path, meta={"source": str(self.root), "kind": self.config.kind})
         for index, name in labelled:
-            depth_path = self.image_path(name).with_name(name.rsplit("_rgb", 1)[0] + "_depth.npy")
-            if not depth_path.is_file():
-                depth_path = self.image_path(name).with_suffix(".npy")
-            depth = np.load(depth_path) if depth_path.is_file() else None
+            depth_path = self.depth_path(name)
+            depth = None if depth_path is None else np.load(depth_path)
             writer.add(
                 self.image(name),
                 self.labels[name],
