@@ -100,3 +100,21 @@ def test_restab_frames_save_a_valid_restab_set(tmp_path):
     assert rs.cameras == ("overhead", "wrist")
     assert rs.labels[rs.episodes == 0].tolist() == [0] * 7 + [1] * 5
     assert rs.labels[rs.episodes == 1].tolist() == [0] * 12
+
+
+def test_depth_beside_any_image_name_is_stored(tmp_path):
+    import imageio.v3 as iio
+
+    from buds.real.annotation_store import AnnotationStore
+
+    folder = tmp_path / "shots"
+    folder.mkdir()
+    iio.imwrite(folder / "a.png", np.zeros((6, 8, 3), np.uint8))
+    np.save(folder / "a_depth.npy", np.full((6, 8), 0.7, np.float32))
+    iio.imwrite(folder / "b.png", np.zeros((6, 8, 3), np.uint8))
+    store = AnnotationStore(AnnotateConfig(folder, tmp_path / "kp.hdf5", "images"))
+    assert store.items == ["a.png", "b.png"]  # the .npy is not an item
+    assert store.depth_path("a.png").name == "a_depth.npy" and store.depth_path("b.png") is None
+    store.set_keypoint("a.png", [4.0, 3.0])
+    assert store.save() == 1
+    assert float(read_keypoint_set(tmp_path / "kp.hdf5").depth[0, 0, 0]) == pytest.approx(0.7)
