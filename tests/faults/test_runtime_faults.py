@@ -24,7 +24,7 @@ def _loop(robot, acting, **kw):
 
 @pytest.mark.parametrize(
     "action, words",
-    [((np.nan, 0.0, 0.0), "non-finite"), ((1.0, 0.0, 0.0), "per-step bound"), ((0.0, 0.0, 0.0, 0.0), "shape")],
+    [((np.nan, 0.0, 0.0), "non-finite"), ((5.0, 0.0, 0.0), "per-step bound"), ((0.0, 0.0, 0.0, 0.0), "shape")],
     ids=["nan", "huge", "shape"],
 )
 def test_bad_actor_commands_never_reach_the_robot(action, words):

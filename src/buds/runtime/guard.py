@@ -1,8 +1,10 @@
 """Checks of every command the runtime sends to a robot, robot-independent: finite, shaped, bounded, in the workspace.
 
-A failed check raises :class:`~buds.errors.SafetyError` before anything moves. The bounds are deliberately loose
-(twice the simulator's per-step clip): they catch a broken policy (NaN, a 1e6 step), not a fast one; a robot
-adapter applies its own, tighter limits on top (the real robot: :mod:`buds.real.limits`).
+A failed check raises :class:`~buds.errors.SafetyError` before anything moves. The per-step bounds are deliberately
+loose (1 m and π rad per 10 Hz step, twenty and ten times the simulator's clip): they catch what cannot be meant as one
+step (NaN, a 1e6 step, a wrongly scaled output), not a policy that is merely too fast, which the robot clips as it
+always did (an untrained BC-RNN asks for 0.26 m). A robot adapter applies its own, tighter limits on top (the real
+robot: :mod:`buds.real.limits`).
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ class CommandLimits:
         max_gripper: largest |gripper command| (its sign opens or closes).
     """
 
-    max_step_m: float = 0.1
-    max_step_rad: float = 0.6
+    max_step_m: float = 1.0
+    max_step_rad: float = float(np.pi)
     max_gripper: float = 10.0
 
     def __post_init__(self) -> None:
