@@ -9,6 +9,7 @@ import pytest
 from buds.cli.main import main
 from buds.errors import CheckpointError
 from buds.evaluation import load_method
+from buds.evaluation.failures import LABELS
 from buds.sim.task import make_task
 
 TASK = "workcell"  # the models fixture (conftest) writes MODELS/workcell/<part>/
@@ -21,14 +22,26 @@ def eval_json(capsys, *args) -> dict:
 
 
 def check_shape(result: dict, method: str) -> None:
-    assert set(result) == {"task", "variant", "start", "method", "mean", "std", "trials", "failures", "latency_ms"}
+    assert set(result) == {
+        "task",
+        "variant",
+        "start",
+        "method",
+        "mean",
+        "std",
+        "trials",
+        "failures",
+        "latency_ms",
+        "versions",
+    }
+    assert {"buds_commit", "mujoco", "torch", "numpy"} <= set(result["versions"])  # what made the figures
     assert result["task"] == TASK and result["method"] == method and result["variant"] == "train"
     assert 0.0 <= result["mean"] <= 1.0 and 0.0 <= result["std"] <= 1.0
     assert [t["seed"] for t in result["trials"]] == [100_000, 100_001]
     for t in result["trials"]:
         assert 0.0 <= t["progress"] <= 1.0
-        assert t["failure"] in (None, "stabilize_point", "restabilize", "grasp", "acting")
-    assert set(result["failures"]) == {"stabilize_point", "restabilize", "grasp", "acting"}
+        assert t["failure"] in (None, *LABELS)
+    assert set(result["failures"]) == set(LABELS)  # the paper's four, and "error" for a trial that raised
     assert sum(result["failures"].values()) == sum(t["failure"] is not None for t in result["trials"])
     assert set(result["latency_ms"]) == {"median", "p95"}
 

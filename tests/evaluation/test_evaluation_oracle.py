@@ -8,9 +8,9 @@ import pytest
 from buds.evaluation import EvalConfig, load_method, run, run_trial
 from buds.policy.base import KeypointPrediction
 from buds.runtime.loop import KeypointRefused, resolve_point
+from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
-from buds.sim.scripted import run_scripted_episode
 from buds.sim.task import make_task, task_names
 
 

@@ -38,6 +38,7 @@ class FakeRobot:
         self.stabilizer_moves: list[np.ndarray] = []
         self.releases = 0
         self.actor_releases = 0
+        self.parked: list[str] = []
         self.views_cleared: list[str] = []
         self.holding_actor = actor_grasped
         self.release_at: set[int] = set()  # acted-step counts at which the actor must let go
@@ -52,6 +53,9 @@ class FakeRobot:
 
     def workspace(self):
         return np.array([-0.5, 0.12, -0.01]), np.array([0.5, 0.9, 0.75])
+
+    def grasp_point(self, surface_world, role):
+        return np.asarray(surface_world, float)
 
     def hold(self, point_world):
         self.holds.append(np.asarray(point_world))
@@ -79,6 +83,11 @@ class FakeRobot:
 
     def clear_view(self, role):
         self.views_cleared.append(role)
+        self.steps += 3
+        return MotionResult(True, 3)
+
+    def park(self, role):
+        self.parked.append(role)
         self.steps += 3
         return MotionResult(True, 3)
 

@@ -182,3 +182,35 @@ def test_a_robot_that_never_moves_cannot_spin_the_loop():
     robot = StuckRelease(budget=40, actor_grasped=True)
     log = StabilizeActLoop(robot, Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE))).run()
     assert log.final_state == "failed" and "budget" in log.reason
+
+
+def test_without_a_stabilizer_it_parks_and_the_actor_acts_alone():
+    robot, acting, restab = FakeRobot(act_steps_to_done=4, actor_grasped=True), FakePolicy(), FakeRestab(fire_on={1})
+    log = StabilizeActLoop(robot, Components(acting=acting, restab=restab), LoopConfig(stabilize=False)).run()
+    assert log.final_state == "done" and robot.parked == ["stabilizer"]
+    assert robot.holds == [] and log.restabilizations == 0  # f^r is not asked: there is no hold to move
+    assert len(robot.actions) == 4 and acting.resets == 1
+    with pytest.raises(ConfigError, match="keypoint model"):
+        StabilizeActLoop(robot, Components(acting=acting))  # with a stabilizer, it needs a point to hold
+
+
+def test_the_monitors_answer_the_task_questions():
+    from buds.real.operator import OperatorMonitor, ScriptedOperator
+    from buds.runtime.monitor import OracleMonitor, TaskMonitor
+    from buds.sim.env import BudsEnv
+
+    steps = [0]
+    operator = OperatorMonitor(ScriptedOperator(lambda: steps[0], done_after_steps=3, release_at=(2,)), lambda: True)
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=0)
+    oracle = OracleMonitor(env)
+    for monitor in (operator, oracle):
+        assert isinstance(monitor, TaskMonitor)
+    assert not operator.is_done() and not operator.actor_release_needed()
+    steps[0] = 2
+    assert operator.actor_release_needed() and not operator.actor_release_needed()  # a request is consumed
+    steps[0] = 3
+    assert operator.is_done() and operator.progress() is None and operator.annotations() == {}
+    assert oracle.actor_grasped() is False and oracle.progress() == 0.0 and not oracle.is_done()
+    assert oracle.annotations()["subtask"] == 0 and oracle.annotations()["progress"] == 0.0
+    env.close()

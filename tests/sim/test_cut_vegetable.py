@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from buds.runtime.scripted import run_scripted_episode
 from buds.sim.env import BudsEnv
-from buds.sim.scripted import run_scripted_episode
 from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps

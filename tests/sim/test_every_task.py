@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from buds.runtime.scripted import CONDITIONS, run_scripted_episode
 from buds.sim.env import BudsEnv
 from buds.sim.oracle import Oracle
 from buds.sim.registration import env_ids
-from buds.sim.scripted import CONDITIONS, run_scripted_episode
 from buds.sim.task import make_task, task_names
 
 TASKS = task_names("benchmark")

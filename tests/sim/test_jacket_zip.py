@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import buds  # noqa: F401  (registers the environments)
+from buds.runtime.scripted import run_scripted_episode
 from buds.sim.env import BudsEnv
 from buds.sim.roles import Roles
-from buds.sim.scripted import run_scripted_episode
 from buds.sim.tasks.jacket_zip import JACKETS, JacketZip
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -151,8 +151,7 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
 
     env = BudsEnv("jacket_zip", cameras=(), width=160, height=120)
     obs, _ = env.reset(seed=10000)
-    roles = Roles(env)
-    seen = []
+    robot, seen = SimRobot(env, obs), []
 
     def listen(phase):
         if phase == "stabilize" and len(seen) < 3:
@@ -161,11 +160,10 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
             u, v = (int(x) for x in oracle.stabilize_point_px)
             seen.append((cam.deproject(np.array([[u + 0.5, v + 0.5]]), depth[v, u : u + 1])[0], oracle))
 
-    roles.phase_listeners.append(listen)
+    robot.roles.phase_listeners.append(listen)
     run_scripted_episode(
-        env, "oracle", env.task.make_actor_expert(np.random.default_rng(1)), roles=roles, max_steps=120
+        env, "oracle", env.task.make_actor_expert(np.random.default_rng(1)), robot=robot, max_steps=120
     )
-    robot = SimRobot(env, obs)
     (clean, first), *restabs = seen
     assert restabs, "the episode restabilized"
     for point, oracle in restabs:
@@ -173,7 +171,7 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
         fixed = robot._seen_point(point, "stabilizer")
         assert np.linalg.norm(fixed[:2] - oracle.stabilize_point_world[:2]) < 0.006  # from 1-4 cm
     np.testing.assert_array_equal(robot._seen_point(clean, "stabilizer"), clean)  # the first, clear view
-    target = np.asarray(first["stabilize_point_world"], float)
+    target = first.stabilize_point_world
     np.testing.assert_array_equal(robot._seen_point(target, "stabilizer"), target)  # oracle points pass
-    grasp = np.asarray(first["actor_grasp_world"], float)
+    grasp = first.actor_grasp_world
     np.testing.assert_allclose(env.task.grasp_point_from_surface(grasp, "actor"), grasp, atol=1e-3)

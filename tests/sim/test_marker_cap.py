@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from buds.runtime.scripted import run_scripted_episode
 from buds.sim.env import BudsEnv
 from buds.sim.oracle import Oracle
-from buds.sim.scripted import run_scripted_episode
 from buds.sim.tasks.marker_cap import VARIANTS, MarkerCap
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step; the actor moves at most 0.05 m, caps ride along at ≤ 6 mm

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 import buds  # noqa: F401  (registers the environments)
+from buds.runtime.scripted import run_scripted_episode
+from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.oracle import Oracle
 from buds.sim.roles import Roles
-from buds.sim.scripted import run_scripted_episode
 from buds.sim.tasks.pepper_grinder import GRINDERS, PepperGrinder
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -49,7 +50,7 @@ def test_a_grasp_at_the_seen_knob_top_closes_around_the_knob_middle():
     the knob, where the oracle grasps, not 3 cm above it; the oracle's own point passes through unchanged."""
     env = BudsEnv("pepper_grinder", cameras=())
     env.reset(seed=0)
-    roles, checked = Roles(env), []
+    robot, checked = SimRobot(env, {}), []
 
     def at_pregrasp(phase):  # the grinder is carried over a plate: what f^g would see now
         if phase != "actor_grasp":
@@ -65,8 +66,8 @@ def test_a_grasp_at_the_seen_knob_top_closes_around_the_knob_middle():
         assert np.linalg.norm(again - oracle.actor_grasp_world) < 0.004
         checked.append(phase)
 
-    roles.phase_listeners.append(at_pregrasp)
-    run_scripted_episode(env, "oracle", env.task.make_actor_expert(np.random.default_rng(0)), roles=roles)
+    robot.roles.phase_listeners.append(at_pregrasp)
+    run_scripted_episode(env, "oracle", env.task.make_actor_expert(np.random.default_rng(0)), robot=robot)
     env.close()
     assert len(checked) == 3  # one pre-grasp per plate
 

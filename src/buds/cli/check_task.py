@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from buds.sim.check import CheckTaskConfig, run
+    from buds.evaluation.check_task import CheckTaskConfig, run
 
     config = CheckTaskConfig(
         task=args.task,

@@ -24,10 +24,12 @@ import numpy as np
 
 from buds import keys
 from buds.errors import ConfigError, UnknownNameError
+from buds.runtime.scripted import run_scripted_episode
+from buds.runtime.sim_robot import SimRobot
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
 from buds.sim.env import ARMS, BudsEnv, check_image_size
 from buds.sim.roles import Roles
-from buds.sim.scripted import ActorExpert, run_scripted_episode
+from buds.sim.scripted import ActorExpert
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
 DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
@@ -241,17 +243,17 @@ def _collect(config: CollectConfig, out: Path) -> dict:
                 )
             env = envs[variants[episodes % len(variants)]]
             obs, info = env.reset(seed=seed)
-            roles = Roles(env)
+            robot = SimRobot(env, obs)
             expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=noise)
-            recorder = _Recorder(roles, obs, info, expert)
-            roles.observers.append(recorder)
+            recorder = _Recorder(robot.roles, obs, info, expert)
+            robot.roles.observers.append(recorder)
             snapshots: list[dict] = []
             if config.kind in ("keypoint", "grasp"):
-                roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
+                robot.roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
             late = None
             if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
                 late = (episodes % env.task.restabilizations, RESTAB_FRAMES // 2)
-            result = run_scripted_episode(env, "oracle", expert, roles=roles, late_restab=late)
+            result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late)
             episodes += 1
             seed += 1
             if config.kind in ("keypoint", "grasp"):

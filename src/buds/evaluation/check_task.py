@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from buds.errors import ConfigError, UnknownNameError
-from buds.sim.scripted import CONDITIONS, run_scripted_episode
+from buds.runtime.scripted import CONDITIONS, run_scripted_episode
 
 
 @dataclass(frozen=True)

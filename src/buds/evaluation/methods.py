@@ -134,9 +134,11 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
         raise UnknownNameError("method", name, METHODS)
     loop_config = loop_config or LoopConfig()
     if name in ORACLE_METHODS:
-        # The scripted expert tracks sim state across a restabilize, as run_scripted_episode does; oracle world
-        # points need no clear view (oracle pixels do).
-        return Method(name, task, {}, replace(loop_config, reset_after_restab=False, clear_view=name != "oracle"))
+        # The loop settings of scripted episodes (data collection): the expert tracks sim state across a
+        # restabilize, the exact oracle f^r fires on its first positive step; oracle world points need no clear
+        # view (oracle pixels do).
+        scripted = {"reset_after_restab": False, "restab_consecutive": 1, "clear_view": name != "oracle"}
+        return Method(name, task, {}, replace(loop_config, **scripted))
     if not models_dir:
         raise CheckpointError(f"method {name!r} needs trained models: pass --models DIR (layout DIR/<task>/<part>/)")
     root = Path(models_dir) / task.name

@@ -2,7 +2,7 @@
 
 They read privileged state from a :class:`~buds.sim.env.BudsEnv`, so only the simulator offers them. The oracle
 keypoints carry the oracle's world point, which the loop uses directly (no deprojection), exactly as
-:func:`~buds.sim.scripted.run_scripted_episode` does.
+:func:`~buds.runtime.scripted.run_scripted_episode` does.
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ robot). :class:`KeyboardOperator` reads lines from a terminal; tests and dry run
 from __future__ import annotations
 
 import threading
-from typing import Protocol, TextIO
+from collections.abc import Callable
+from typing import Any, Protocol, TextIO
 
 
 class Operator(Protocol):
@@ -70,3 +71,26 @@ class KeyboardOperator:
             self._release.clear()
             return True
         return False
+
+
+class OperatorMonitor:
+    """The real robot's :class:`~buds.runtime.monitor.TaskMonitor`: the operator says when the task is done and when
+    the actor must let go; the gripper says whether the actor holds its tool. No progress, no annotations."""
+
+    def __init__(self, operator: Operator, actor_grasped: Callable[[], bool]):
+        self.operator, self._actor_grasped = operator, actor_grasped
+
+    def actor_grasped(self) -> bool:
+        return bool(self._actor_grasped())
+
+    def actor_release_needed(self) -> bool:
+        return self.operator.release_requested()
+
+    def is_done(self) -> bool:
+        return self.operator.done_requested()
+
+    def progress(self) -> float | None:
+        return None
+
+    def annotations(self) -> dict[str, Any]:
+        return {}

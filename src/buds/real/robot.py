@@ -35,7 +35,7 @@ from buds.real.clock import Clock
 from buds.real.config import RealConfig
 from buds.real.gate import CommandGate
 from buds.real.limits import ARMS
-from buds.real.operator import NoOperator, Operator
+from buds.real.operator import NoOperator, Operator, OperatorMonitor
 from buds.real.pose import matrix_to_quat, rotation_angle, rotvec_to_matrix, step_towards
 from buds.real.safety import StaleDataError, check_finite, check_step, check_workspace
 from buds.real.ur_arm import ArmReading, LinkDown, RTDEFactory, URArm
@@ -104,6 +104,7 @@ class URBimanualRobot:
             clock,
         )
         self.operator = operator or NoOperator()
+        self.monitor = OperatorMonitor(self.operator, self._actor_holds)
         self.arms = {a: URArm(a, config.arms[a], self.L, factory, clock) for a in ARMS}
         self.stab, self.actor = config.stabilizer_arm, config.actor_arm
         self.R_grasp = rotvec_to_matrix(config.grasp_rotvec_world)
@@ -350,6 +351,11 @@ class URBimanualRobot:
         return MotionResult(True, self.steps - start)
 
     # --- BimanualRobot ----------------------------------------------------------------------------------
+    def grasp_point(self, surface_world: np.ndarray, role: str) -> np.ndarray:
+        """The seen surface point itself: this backend closes the gripper where the camera saw the object (no
+        per-task grasp height yet; the simulator applies the task's, :meth:`buds.sim.task.Task.grasp_point_from_surface`)."""
+        return np.asarray(surface_world, dtype=float)
+
     def hold(self, point_world: np.ndarray) -> MotionResult:
         return self._grasp(self.stab, point_world)
 
@@ -440,23 +446,27 @@ class URBimanualRobot:
     def wait(self) -> None:
         self._step(lambda r: {})
 
-    def actor_grasped(self) -> bool:
+    def _actor_holds(self) -> bool:
         if self.config.actor_holds_tool:
             return self._holding_tool
         return self.arms[self.actor].gripper_closed and self.arms[self.actor].object_detected()
 
+    # --- the task-monitoring questions: the monitor (operator and gripper) answers ------------------------
+    def actor_grasped(self) -> bool:
+        return self.monitor.actor_grasped()
+
     def actor_release_needed(self) -> bool:
-        return self.operator.release_requested()
+        return self.monitor.actor_release_needed()
 
     def release_actor(self) -> MotionResult:
         self._holding_tool = False
         return self._open_and_lift(self.actor)
 
     def is_done(self) -> bool:
-        return self.operator.done_requested()
+        return self.monitor.is_done()
 
     def progress(self) -> float | None:
-        return None
+        return self.monitor.progress()
 
     def annotations(self) -> dict[str, Any]:
-        return {}
+        return self.monitor.annotations()

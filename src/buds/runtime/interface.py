@@ -54,6 +54,10 @@ class BimanualRobot(Protocol):
     def workspace(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper corners (3,) (m, world) of the box every commanded point must lie in."""
 
+    def grasp_point(self, surface_world: np.ndarray, role: str) -> np.ndarray:
+        """Where the ``role``'s TCP grasps for a surface point a camera saw (deprojected keypoint): the task's grasp
+        height, a point seen through an arm in front of the object moved down to it. Exact points skip this."""
+
     def hold(self, point_world: np.ndarray) -> MotionResult:
         """Stabilizer: move to ``point_world``, grasp and hold it still (non-compliant)."""
 
@@ -72,6 +76,10 @@ class BimanualRobot(Protocol):
     def clear_view(self, role: str) -> MotionResult:
         """Move the ``"actor"`` or ``"stabilizer"`` out of the keypoint camera's view (e.g. to its start pose)
         if it holds nothing; an arm that holds something stays."""
+
+    def park(self, role: str) -> MotionResult:
+        """Move the ``"actor"`` or ``"stabilizer"`` to its parking pose, letting go of what it holds (an episode
+        without that role, e.g. ``buds check-task``'s ``none`` stabilizer)."""
 
     def act(self, action3: np.ndarray) -> None:
         """Actor: one control step in the task's 3-D action space."""

@@ -155,6 +155,8 @@ class LoopConfig:
             the loop restabilizes (1 = the paper: fire on the first positive frame). While a run is pending, an
             actor holding something keeps acting and an empty-handed actor waits instead of pre-grasping.
         limits: per-step bounds every command is checked against (:class:`~buds.runtime.guard.CommandLimits`).
+        stabilize: ``False`` runs the episode without a stabilizer (``buds check-task``'s ``none`` condition):
+            it parks, letting go of anything it carries, and the actor acts alone; f^r is not asked.
     """
 
     max_keypoint_tries: int = 3
@@ -165,6 +167,7 @@ class LoopConfig:
     clear_view: bool = True
     restab_consecutive: int = 3
     limits: CommandLimits = field(default_factory=CommandLimits)
+    stabilize: bool = True
 
     def __post_init__(self):
         for name in (
@@ -178,8 +181,15 @@ class LoopConfig:
                 raise ConfigError(f"LoopConfig.{name}={getattr(self, name)}; allowed: >= 1")
 
 
-def resolve_point(robot: BimanualRobot, pred: KeypointPrediction, obs: dict[str, np.ndarray]) -> np.ndarray:
-    """The world point of a prediction: its own (oracles) or ``pred.px`` deprojected with the camera's depth.
+def resolve_point(
+    robot: BimanualRobot, pred: KeypointPrediction, obs: dict[str, np.ndarray], role: str = "stabilizer"
+) -> np.ndarray:
+    """The world point a prediction commands the ``role``'s arm to (``"stabilizer"`` or ``"actor"``).
+
+    An exact world point (an oracle's) is used as given. A pixel is deprojected with the camera's depth onto the
+    surface it sees, and the robot turns that surface point into its grasp point
+    (:meth:`~buds.runtime.interface.BimanualRobot.grasp_point`: the task's grasp height, a point seen through an
+    arm moved down to the object). The workspace check comes last, on the point the arm will go to.
 
     Raises:
         KeypointRefused: no valid depth at the pixel, outside the image, non-finite, or outside the workspace.
@@ -191,11 +201,12 @@ def resolve_point(robot: BimanualRobot, pred: KeypointPrediction, obs: dict[str,
         if depth is None:
             raise KeypointRefused(f"no depth image from camera {pred.camera!r}")
         try:
-            point = robot.camera(pred.camera).deproject_pixel(pred.px, depth)
+            surface = robot.camera(pred.camera).deproject_pixel(pred.px, depth)
         except DeprojectionError as exc:
             raise KeypointRefused(str(exc)) from exc
+        point = robot.grasp_point(surface, role)
     try:
-        return check_point(point, *robot.workspace(), what=f"keypoint of camera {pred.camera!r}")
+        return check_point(point, *robot.workspace(), what=f"{role} point from camera {pred.camera!r}")
     except SafetyError as exc:
         raise KeypointRefused(str(exc)) from exc
 
@@ -224,12 +235,13 @@ class StabilizeActLoop:
     """
 
     def __init__(self, robot: BimanualRobot, components: Components, config: LoopConfig | None = None):
-        if components.keypoint is None and components.stabilizer_policy is None:
+        config = config or LoopConfig()
+        if config.stabilize and components.keypoint is None and components.stabilizer_policy is None:
             raise ConfigError("Components need a keypoint model or a stabilizer_policy to stabilize")
         if components.stabilizer_policy is not None and components.arrival is None:
             raise ConfigError("Components.stabilizer_policy needs an arrival oracle")
-        self.robot, self.c, self.config = robot, components, config or LoopConfig()
-        self.state = LoopState.PREDICT_KEYPOINT
+        self.robot, self.c, self.config = robot, components, config
+        self.state = LoopState.PREDICT_KEYPOINT if config.stabilize else LoopState.ACT
         self.hold_point: np.ndarray | None = None
         self.hold_px: np.ndarray | None = None
         self.last_restab: bool | None = None
@@ -258,6 +270,10 @@ class StabilizeActLoop:
         return self.log
 
     def _run(self) -> None:
+        if not self.config.stabilize:
+            result = self.robot.park("stabilizer")
+            self._event(state="stabilize", success=result.success, note="no stabilizer: parked")
+            self.c.acting.reset()
         idle = 0  # iterations in a row that took no control step
         while self.state not in TERMINAL:
             if self.robot.is_done():
@@ -304,7 +320,7 @@ class StabilizeActLoop:
         pred = self.c.keypoint.predict(obs)
         latency = _ms(t0)
         try:
-            point = resolve_point(self.robot, pred, obs)
+            point = resolve_point(self.robot, pred, obs, "stabilizer")
         except KeypointRefused as exc:
             ev = self._event(
                 keypoint_px=_list(pred.px), latency_ms=latency, success=False, refused=True, note=f"refused: {exc}"
@@ -396,7 +412,7 @@ class StabilizeActLoop:
         pred = self.c.grasp.predict(obs)
         latency = _ms(t0)
         try:
-            point = resolve_point(self.robot, pred, obs)
+            point = resolve_point(self.robot, pred, obs, "actor")
         except KeypointRefused as exc:
             self._grasp_tries += 1
             self._event(
@@ -425,7 +441,7 @@ class StabilizeActLoop:
         obs = self.robot.observe()
         latency = 0.0
         fire, prob = None, None
-        if self.c.restab is not None:
+        if self.c.restab is not None and self.config.stabilize:
             t0 = time.perf_counter()
             prob = float(self.c.restab.probability(obs))
             latency += _ms(t0)

@@ -1,8 +1,9 @@
 """The simulator adapter of :class:`~buds.runtime.interface.BimanualRobot`, over :class:`~buds.sim.roles.Roles`.
 
-Task oracles supply what a real robot would get from an operator: when the actor must let go
-(``actor_release``) and whether it holds its tool (``actor_grasped``). ``annotations`` exposes oracle facts
-(progress, restabilize needed, held point valid) that the evaluation uses to attribute failures.
+The task-monitoring questions (actor grasped, release needed, done, progress, annotations) go to a
+:class:`~buds.runtime.monitor.TaskMonitor`: by default the task's oracle (:class:`~buds.runtime.monitor.OracleMonitor`),
+what a real robot gets from an operator. ``annotations`` exposes oracle facts (progress, restabilize needed, held
+point valid) that the evaluation uses to attribute failures.
 """
 
 from __future__ import annotations
@@ -13,13 +14,13 @@ import numpy as np
 
 from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
+from buds.runtime.monitor import OracleMonitor, TaskMonitor
 from buds.sim.camera import CameraInfo
 from buds.sim.controller import MAX_DPOS_M
 from buds.sim.env import BudsEnv
 from buds.sim.roles import MoveResult, Observer, Roles
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
-ANNOTATION_KEYS = ("restabilize_needed", "stabilizer_in_region", "stabilizer_grasped", "actor_grasped", "subtask")
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
 OCCLUDED_ABOVE_M = 0.05  # a deprojected keypoint this far above its flat object's surface saw an arm in front of it
 
@@ -36,10 +37,19 @@ class SimRobot:
         obs: the observation ``env.reset`` returned.
         budget: control steps allowed (default: the task's ``max_steps``).
         observers: called after every control step with ``(obs, action14, info)`` (recorders, video).
+        monitor: who answers the task-monitoring questions (default: the task's oracle).
     """
 
-    def __init__(self, env: BudsEnv, obs: dict, budget: int | None = None, observers: list[Observer] | None = None):
+    def __init__(
+        self,
+        env: BudsEnv,
+        obs: dict,
+        budget: int | None = None,
+        observers: list[Observer] | None = None,
+        monitor: TaskMonitor | None = None,
+    ):
         self.env = env
+        self.monitor = monitor or OracleMonitor(env)
         self.roles = Roles(env, observers)
         self.roles.obs = obs
         self.budget = int(budget or env.task.max_steps)
@@ -78,12 +88,15 @@ class SimRobot:
         origin = self.env.camera(self.env.task.keypoint_camera).T_world_cam[:3, 3]
         return origin + (z - origin[2]) / (point[2] - origin[2]) * (point - origin)
 
+    def grasp_point(self, surface_world: np.ndarray, role: str) -> np.ndarray:
+        point = self._seen_point(np.asarray(surface_world, float), role)
+        if role == "stabilizer" and self.env.task.stabilizer_carries:
+            return point  # the carried object goes to the point (Task.carry_pose); no grasp there
+        return self.env.task.grasp_point_from_surface(point, role)
+
     def hold(self, point_world: np.ndarray) -> MotionResult:
-        point = self._seen_point(np.asarray(point_world, float), "stabilizer")
+        point = check_point(point_world, *self.workspace(), what="stabilizer hold point")
         in_region = bool(self.env.task.in_stabilize_region(self.env, point[None])[0])
-        if not self.env.task.stabilizer_carries:
-            point = self.env.task.grasp_point_from_surface(point, "stabilizer")
-        point = check_point(point, *self.workspace(), what="stabilizer hold point after the seen-point correction")
         return _result(self.roles.hold(point), point_in_region=in_region, hold_point=point.tolist())
 
     def release(self) -> MotionResult:
@@ -100,9 +113,7 @@ class SimRobot:
 
     # --- actor ----------------------------------------------------------------------------------------
     def actor_grasp(self, point_world: np.ndarray) -> MotionResult:
-        point = self._seen_point(np.asarray(point_world, float), "actor")
-        point = self.env.task.grasp_point_from_surface(point, "actor")
-        point = check_point(point, *self.workspace(), what="actor grasp point after the seen-point correction")
+        point = check_point(point_world, *self.workspace(), what="actor grasp point")
         result = _result(self.roles.actor_grasp(point), grasp_point=point.tolist())
         if result.success and not self.actor_grasped():
             # The pads closed on something, but not on what the task needs (cloth instead of the slider).
@@ -121,6 +132,10 @@ class SimRobot:
             return MotionResult(True, 0, "already out of view")
         return _result(self.roles.park(arm))
 
+    def park(self, role: str) -> MotionResult:
+        arm = {"actor": self.roles.actor, "stabilizer": self.roles.stabilizer}[role]
+        return _result(self.roles.park(arm))
+
     def act(self, action3: np.ndarray) -> None:
         self.roles.act(np.asarray(action3, float))
 
@@ -132,29 +147,24 @@ class SimRobot:
         self.roles.wait(1)
 
     def actor_grasped(self) -> bool:
-        oracle = self.env.task.oracle(self.env)
-        return oracle is None or oracle.actor_grasped
+        return self.monitor.actor_grasped()
 
     def actor_release_needed(self) -> bool:
-        oracle = self.env.task.oracle(self.env)
-        return oracle is not None and oracle.actor_release
+        return self.monitor.actor_release_needed()
 
     def release_actor(self) -> MotionResult:
-        """Open, lift and park, as :func:`~buds.sim.scripted.run_scripted_episode` does (a clear view next)."""
+        """Open, lift and park, as :func:`~buds.runtime.scripted.run_scripted_episode` does (a clear view next)."""
         roles = self.roles
         roles.set_gripper(roles.actor, False)
         roles.lift(roles.actor)
         return _result(roles.park(roles.actor))
 
-    # --- episode --------------------------------------------------------------------------------------
+    # --- episode: the monitor answers -----------------------------------------------------------------
     def is_done(self) -> bool:
-        return self.env.task.progress(self.env) >= 1.0 - 1e-9
+        return self.monitor.is_done()
 
-    def progress(self) -> float:
-        return float(self.env.task.progress(self.env))
+    def progress(self) -> float | None:
+        return self.monitor.progress()
 
     def annotations(self) -> dict[str, Any]:
-        oracle = self.env.task.oracle(self.env)
-        out: dict[str, Any] = {} if oracle is None else {k: getattr(oracle, k) for k in ANNOTATION_KEYS}
-        out["progress"] = self.progress()
-        return out
+        return self.monitor.annotations()
