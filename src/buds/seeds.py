@@ -14,4 +14,3 @@ COLLECT_SEED_BASE = {
     "keypoint_heldout": 60_000,  # held-out images for the keypoint benchmark
 }
 EVAL_SEED_BASE = 100_000  # evaluation seeds: buds.evaluation.seeds
-

@@ -465,9 +465,7 @@ class CutVegetable(Task):
             stabilize_point_world=hold,
             stabilize_point_px=px[0],
             poor_point_world=poor,
-            restabilize_needed=bool(
-                len(self._cuts) > self._hold_epoch and blade_clear and not done and not in_region
-            ),
+            restabilize_needed=bool(len(self._cuts) > self._hold_epoch and blade_clear and not done and not in_region),
             actor_grasp_world=cut_line,
             actor_grasp_px=px[1],
             actor_grasped=True,
