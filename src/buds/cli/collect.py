@@ -24,7 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     existing.add_argument("--overwrite", action="store_true", help="--out exists: replace it")
     p.add_argument("--variant", default="train")
     p.add_argument("--start", default=None, help="start condition (jacket_zip: clean|occluded)")
-    p.add_argument("--seed", type=nonnegative, default=None, help="first seed (default: the kind's block in buds.seeds)")
+    p.add_argument(
+        "--seed", type=nonnegative, default=None, help="first seed (default: the kind's block in buds.seeds)"
+    )
     p.add_argument("--size", type=image_size, default=(160, 120), help="WIDTHxHEIGHT")
     p.add_argument(
         "--noise",
