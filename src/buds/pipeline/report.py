@@ -8,7 +8,8 @@ import numpy as np
 
 from buds.pipeline.plan import FAILURE_LABELS, benchmark_tasks, starts_of
 from buds.pipeline.times import STAGE_KEYS, stage_times
-from buds.sim.task import PaperFigures, task_class
+from buds.sim.task import task_class
+from buds.taskspec import PaperFigures
 
 
 def _title(task: str, start: str = "") -> str:

@@ -18,6 +18,7 @@ import numpy as np
 
 from buds.errors import ConfigError
 from buds.sim import gripper, ur16e
+from buds.taskspec import R_DOWN  # noqa: F401  (re-exported: the grasp orientation is part of the spec)
 
 ARMS = ("left", "right")
 TIMESTEP_S = 0.002
@@ -31,7 +32,6 @@ TABLE_Y = (0.1, 0.95)
 WORKSPACE_LOW = np.array([-0.5, 0.12, 0.005])
 WORKSPACE_HIGH = np.array([0.5, 0.9, 0.75])
 # Fixed grasp orientation: approach axis straight down, closing direction along world x.
-R_DOWN = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 CAMERA_FOVY_DEG = {"overhead": 40.0, "side": 55.0, "wrist": 75.0}
 
 

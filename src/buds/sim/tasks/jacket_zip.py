@@ -48,8 +48,9 @@ import numpy as np
 
 from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import PaperFigures, Task, register_task
+from buds.sim.task import Task, register_task
 from buds.sim.workcell import TaskXml
+from buds.taskspec import PaperFigures
 
 if TYPE_CHECKING:
     from buds.sim.scene import Scene

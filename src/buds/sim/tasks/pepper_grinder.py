@@ -20,9 +20,10 @@ from buds.sim.ik import ArmKinematics
 from buds.sim.oracle import Oracle
 from buds.sim.rotations import slerp_matrix
 from buds.sim.scripted import ActorExpert
-from buds.sim.task import PaperFigures, Task, register_task
+from buds.sim.task import Task, register_task
 from buds.sim.ur16e import JOINT_NAMES
 from buds.sim.workcell import TaskXml, base_pose
+from buds.taskspec import PaperFigures
 
 if TYPE_CHECKING:
     from buds.sim.scene import Scene
