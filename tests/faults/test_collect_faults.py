@@ -91,9 +91,12 @@ def test_sigkill_during_collection_then_resume_loses_and_duplicates_nothing(tmp_
     assert len(ks) == 8 and set(kept) <= set(ks.seeds.tolist()), "no seed on disk is lost"
     images = {ks.images[i].tobytes() for i in range(len(ks))}
     assert len(images) == 8, "no image is recorded twice"
-    straight = tmp_path / "straight.hdf5"
-    _collect(straight, 8)
-    np.testing.assert_array_equal(read_keypoint_set(straight).images, ks.images)  # as if never killed
+    straight = read_keypoint_set(_collect(tmp_path / "straight.hdf5", 8)["out"])  # as if never killed:
+    assert straight.seeds.tolist() == ks.seeds.tolist()
+    np.testing.assert_allclose(straight.keypoints, ks.keypoints, atol=1e-4)
+    # Software GL in another process may round a few pixels differently (seen: 11 of 18432 values by 1).
+    diff = np.abs(straight.images.astype(int) - ks.images.astype(int))
+    assert diff.max() <= 2 and (diff > 0).mean() < 0.01
 
 
 def _count(path) -> int:
