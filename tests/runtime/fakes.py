@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from buds.geometry.camera import CameraInfo
 from buds.policy.base import KeypointPrediction
 from buds.runtime.interface import MotionResult
-from buds.sim.camera import CameraInfo
 
 W, H = 64, 48
 CAMERA_HEIGHT_M = 1.0

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from buds.errors import UnknownNameError
-from buds.sim.camera import DeprojectionError
+from buds.geometry.camera import DeprojectionError
 from buds.sim.env import BudsEnv
 
 

@@ -11,9 +11,10 @@ from gymnasium.utils.env_checker import check_env
 import buds  # noqa: F401  (registers the environments)
 from buds.cli.main import main as cli
 from buds.errors import BudsError, InvalidActionError
+from buds.geometry.rotations import axis_angle_to_matrix, rotation_angle
+from buds.runtime.roles import Roles
+from buds.sim.arms import SimArms
 from buds.sim.env import BudsEnv
-from buds.sim.roles import Roles
-from buds.sim.rotations import axis_angle_to_matrix, rotation_angle
 from buds.sim.workcell import R_DOWN
 
 
@@ -31,7 +32,7 @@ def _random_reachable_target(rng, env, arm):
 
 def test_200_reachable_targets_reached_within_2mm_and_1deg(box_env):
     env = box_env
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     rng = np.random.default_rng(0)
     errors = []
     for i in range(200):
@@ -76,7 +77,7 @@ def test_unreachable_target_is_bounded_and_reported(box_env):
 
 def test_hold_keeps_grasped_point_within_3mm_under_20N_push(box_env):
     env = box_env
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     box = env.task.box_body
     result = roles.hold(env.data.xpos[box].copy())
     assert result.success and env.grasp.held["left"] == ["box"]
@@ -97,7 +98,7 @@ def test_unheld_box_moves_under_the_same_push(box_env):
     box = env.task.box_body
     start = env.data.xpos[box].copy()
     env.data.xfrc_applied[box, :3] = [20.0, 0.0, 0.0]
-    Roles(env).wait(5)
+    Roles(SimArms(env)).wait(5)
     assert np.linalg.norm(env.data.xpos[box] - start) > 0.05
 
 

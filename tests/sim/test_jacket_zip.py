@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 import buds  # noqa: F401  (registers the environments)
+from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
+from buds.sim.arms import SimArms
 from buds.sim.env import BudsEnv
-from buds.sim.roles import Roles
 from buds.sim.tasks.jacket_zip import JACKETS, JacketZip
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -38,7 +39,7 @@ def test_unpinned_jacket_drags_with_the_slider():
     env = _env()
     env.reset(seed=0)
     task: JacketZip = env.task
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     roles.park(roles.stabilizer)
     assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     hem0 = env.data.xpos[task._track[0]].copy()
@@ -53,7 +54,7 @@ def test_pinned_next_to_the_slider_it_zips():
     env = _env()
     env.reset(seed=0)
     task: JacketZip = env.task
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     assert roles.hold(task.oracle(env).stabilize_point_world).success
     assert task.oracle(env).stabilizer_in_region
     assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success

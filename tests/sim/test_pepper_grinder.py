@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 import buds  # noqa: F401  (registers the environments)
+from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
+from buds.sim.arms import SimArms
 from buds.sim.env import BudsEnv
 from buds.sim.oracle import Oracle
-from buds.sim.roles import Roles
 from buds.sim.tasks.pepper_grinder import GRINDERS, PepperGrinder
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
@@ -82,7 +83,7 @@ def test_a_free_grinder_turns_with_its_top():
     env = _env()
     env.reset(seed=3)
     task: PepperGrinder = env.task
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     roles.park(roles.stabilizer)
     assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     expert = task.make_actor_expert(np.random.default_rng(0))
@@ -105,7 +106,7 @@ def test_held_grinder_stays_put_while_the_top_turns():
     env = _env()
     env.reset(seed=5)
     task: PepperGrinder = env.task
-    roles = Roles(env)
+    roles = Roles(SimArms(env))
     assert roles.hold(task.oracle(env).stabilize_point_world).success
     assert roles.actor_grasp(task.oracle(env).actor_grasp_world).success
     expert = task.make_actor_expert(np.random.default_rng(0))

@@ -24,11 +24,11 @@ import numpy as np
 
 from buds import keys
 from buds.errors import ConfigError, UnknownNameError
+from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
 from buds.sim.env import ARMS, BudsEnv, check_image_size
-from buds.sim.roles import Roles
 from buds.sim.scripted import ActorExpert
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")

@@ -2,7 +2,7 @@
 
 Role-level commands only: the stabilizer holds points, the actor grasps and acts. Every command that moves an
 arm takes one or more 10 Hz control steps and counts against the step budget. Implementations:
-:class:`~buds.runtime.sim_robot.SimRobot` (over :class:`~buds.sim.roles.Roles`); a real-robot adapter implements the
+:class:`~buds.runtime.sim_robot.SimRobot` (over :class:`~buds.runtime.roles.Roles`); a real-robot adapter implements the
 same protocol (``actor_release_needed`` then comes from an operator or a model, ``annotations`` is empty).
 """
 
@@ -13,7 +13,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from buds.sim.camera import CameraInfo
+from buds.geometry.camera import CameraInfo
 
 
 @dataclass

@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 
 from buds.errors import ConfigError, SafetyError
+from buds.geometry.camera import DeprojectionError
 from buds.keys import depth_key
 from buds.policy.base import Components, KeypointPrediction
 from buds.runtime.guard import CommandLimits, check_delta, check_point
 from buds.runtime.interface import BimanualRobot
-from buds.sim.camera import DeprojectionError
 
 log = logging.getLogger(__name__)
 

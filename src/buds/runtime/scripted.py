@@ -18,9 +18,9 @@ from buds.errors import UnknownNameError
 from buds.policy.base import Components
 from buds.policy.oracle import ExpertActing, OracleGraspPoint, OraclePoint, OracleRestab
 from buds.runtime.loop import EpisodeLog, LoopConfig, StabilizeActLoop
+from buds.runtime.roles import Observer
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
-from buds.sim.roles import Observer
 from buds.sim.scripted import ActorExpert
 
 CONDITIONS = ("oracle", "none", "poor", "no_restab")
@@ -90,7 +90,7 @@ def run_scripted_episode(
     """Play one episode (after ``env.reset``) with the scripted actor under a stabilizer condition.
 
     Args:
-        observers: called after every control step (see :class:`~buds.sim.roles.Roles`).
+        observers: called after every control step (see :class:`~buds.runtime.roles.Roles`).
         max_steps: step budget (default: the task's ``max_steps``).
         robot: an existing :class:`SimRobot` over ``env`` (so a caller can watch ``robot.roles``).
         late_restab: ``(j, steps)``: when the ``j``-th restabilize (0-based) becomes needed, keep acting ``steps``

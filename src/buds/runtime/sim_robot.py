@@ -1,4 +1,4 @@
-"""The simulator adapter of :class:`~buds.runtime.interface.BimanualRobot`, over :class:`~buds.sim.roles.Roles`.
+"""The simulator adapter of :class:`~buds.runtime.interface.BimanualRobot`, over :class:`~buds.runtime.roles.Roles`.
 
 The task-monitoring questions (actor grasped, release needed, done, progress, annotations) go to a
 :class:`~buds.runtime.monitor.TaskMonitor`: by default the task's oracle (:class:`~buds.runtime.monitor.OracleMonitor`),
@@ -12,13 +12,14 @@ from typing import Any
 
 import numpy as np
 
+from buds.geometry.camera import CameraInfo
 from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
 from buds.runtime.monitor import OracleMonitor, TaskMonitor
-from buds.sim.camera import CameraInfo
+from buds.runtime.roles import MoveResult, Observer, Roles
+from buds.sim.arms import SimArms
 from buds.sim.controller import MAX_DPOS_M
 from buds.sim.env import BudsEnv
-from buds.sim.roles import MoveResult, Observer, Roles
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
@@ -50,7 +51,7 @@ class SimRobot:
     ):
         self.env = env
         self.monitor = monitor or OracleMonitor(env)
-        self.roles = Roles(env, observers)
+        self.roles = Roles(SimArms(env), observers)
         self.roles.obs = obs
         self.budget = int(budget or env.task.max_steps)
         self._start_pose = {arm: env.tcp_pose(arm) for arm in (self.roles.actor, self.roles.stabilizer)}

@@ -11,7 +11,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from buds.sim.camera import CameraInfo
+from buds.geometry.camera import CameraInfo
 from buds.sim.workcell import TaskXml, build_xml
 
 TEXTURE_FILE = "charuco_board.png"

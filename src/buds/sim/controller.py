@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from buds.geometry.rotations import axis_angle_to_matrix, slerp_matrix
 from buds.sim.ik import ArmKinematics
-from buds.sim.rotations import axis_angle_to_matrix, slerp_matrix
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 MAX_DPOS_M = 0.05  # per control step (0.5 m/s at 10 Hz)

@@ -19,15 +19,15 @@ import mujoco
 import numpy as np
 
 from buds.errors import ConfigError, InvalidActionError, UnknownNameError
+from buds.geometry.camera import CameraInfo
+from buds.geometry.rotations import matrix_to_quat, quat_near
 from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET
 from buds.sim import workcell
-from buds.sim.camera import CameraInfo
 from buds.sim.controller import ArmController, StepReport, clip_delta
 from buds.sim.grasp import GraspManager
 from buds.sim.gripper import FINGER_TRAVEL_M, STROKE_M
 from buds.sim.ik import ArmKinematics
 from buds.sim.renderer import MAX_DEPTH_M, CameraRenderer
-from buds.sim.rotations import matrix_to_quat, quat_near
 from buds.sim.task import Task, make_task
 from buds.sim.ur16e import JOINT_NAMES
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from buds.geometry.rotations import matrix_to_axis_angle
 from buds.sim import ur16e
 from buds.sim.gripper import TCP_OFFSET_M
-from buds.sim.rotations import matrix_to_axis_angle
 
 _LIMITS = np.array(ur16e.JOINT_LIMITS)
 # Constant part of each DH link transform, Tz(d) Tx(a) Rx(alpha); the joint contributes Rz(theta) before it.

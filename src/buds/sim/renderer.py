@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from buds.errors import UnknownNameError
-from buds.sim.camera import CameraInfo
+from buds.geometry.camera import CameraInfo
 
 MAX_DEPTH_M = 5.0  # beyond this nothing in the workcell is visible: depth there is invalid (0)
 

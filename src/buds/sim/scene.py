@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 if TYPE_CHECKING:
-    from buds.sim.camera import CameraInfo
+    from buds.geometry.camera import CameraInfo
     from buds.sim.grasp import GraspManager
 
 

@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 import numpy as np
 
+from buds.geometry.rotations import slerp_matrix
 from buds.sim.controller import MAX_DROT_RAD
 from buds.sim.ik import ArmKinematics
 from buds.sim.oracle import Oracle
-from buds.sim.rotations import slerp_matrix
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
 from buds.sim.ur16e import JOINT_NAMES

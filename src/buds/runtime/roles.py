@@ -1,9 +1,9 @@
-"""The role-level interface over the 14-D environment: a stabilizer that holds points, an actor that acts.
+"""The role-level interface over two arms: a stabilizer that holds points, an actor that acts.
 
-The same :class:`~buds.sim.env.BudsEnv` serves BUDS and every baseline: BUDS drives it through
-:class:`Roles` (``hold`` / ``release`` / ``act``), Monolithic drives the 14-D action directly. Every control step
-goes through ``env.step`` with a 14-D action, so observers (recorders, video writers) see every step, and the
-14-D actions of scripted role motions are real bimanual demonstrations.
+:class:`Roles` runs the role motions (approach, descend, close, lift, park, carry) on any
+:class:`~buds.runtime.arms.Arms` (the simulated workcell: :class:`buds.sim.arms.SimArms`), with the task's
+:class:`~buds.taskspec.TaskSpec` for the geometry. Every control step is one 14-D command, so observers (recorders,
+video writers) see every step, and the 14-D actions of scripted role motions are real bimanual demonstrations.
 """
 
 from __future__ import annotations
@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from buds.errors import InvalidActionError
-from buds.sim.controller import MAX_DPOS_M, MAX_DROT_RAD
-from buds.sim.env import ARMS, BudsEnv
-from buds.sim.rotations import matrix_to_axis_angle
+from buds.geometry.rotations import matrix_to_axis_angle
+from buds.runtime.arms import ARMS, Arms
 
 APPROACH_HEIGHT_M = 0.08  # pre-grasp height above a grasp point
 GRASP_SETTLE_STEPS = 4  # control steps with the gripper closing before a grasp is judged
@@ -35,22 +34,22 @@ class MoveResult:
 
 
 class Roles:
-    """Stabilizer and actor roles over a :class:`BudsEnv` (physical arms from the task's configuration).
+    """Stabilizer and actor roles over two arms (which physical arm plays which: the task spec).
 
     Args:
-        env: the unwrapped environment (after ``reset``).
+        arms: the arms (e.g. ``SimArms(env)`` after ``env.reset``).
         observers: called after every control step with ``(obs, action14, info)``.
     """
 
-    def __init__(self, env: BudsEnv, observers: list[Observer] | None = None):
-        self.env = env
-        self.stabilizer = env.task.stabilizer_arm
-        self.actor = env.task.actor_arm
+    def __init__(self, arms: Arms, observers: list[Observer] | None = None):
+        self.arms, self.spec = arms, arms.spec
+        self.stabilizer = self.spec.stabilizer_arm
+        self.actor = self.spec.actor_arm
         self.observers: list[Observer] = list(observers or [])
         self.obs: dict | None = None
         self.info: dict = {}
         # An arm that already holds something (a task's pre-grasp) keeps its gripper closed.
-        self._grip = {arm: bool(env.grasp.held[arm]) for arm in ARMS}
+        self._grip = {arm: arms.holding(arm) for arm in ARMS}
         self.hold_point: np.ndarray | None = None
         self.done = False
         # What the arms are doing, for observers (recorders label steps by it): "idle", "stabilize" (the
@@ -73,9 +72,8 @@ class Roles:
     # --- primitives -------------------------------------------------------------------------------------
     def step(self, action14: np.ndarray) -> tuple[dict, dict]:
         """One control step with a 14-D action; notifies observers."""
-        obs, _, terminated, truncated, info = self.env.step(action14)
-        self.obs, self.info = obs, info
-        self.done = terminated or truncated
+        obs, info, done = self.arms.command(action14)
+        self.obs, self.info, self.done = obs, info, done
         for observer in self.observers:
             observer(obs, action14, info)
         return obs, info
@@ -98,21 +96,22 @@ class Roles:
         tol_m: float = 0.002,
     ) -> MoveResult:
         """Move ``arm``'s TCP target to ``pos`` (and ``rot``) in straight steps; the other arm keeps still."""
-        ctl = self.env.arms[arm]
-        rot = ctl.target_rot if rot is None else rot
+        rot = self.arms.target_pose(arm)[1] if rot is None else rot
+        max_dpos, max_drot = self.arms.max_dpos_m, self.arms.max_drot_rad
         for n in range(1, max_steps + 1):
-            dpos = np.asarray(pos, float) - ctl.target_pos
-            drot = matrix_to_axis_angle(rot @ ctl.target_rot.T)
+            target_pos, target_rot = self.arms.target_pose(arm)
+            dpos = np.asarray(pos, float) - target_pos
+            drot = matrix_to_axis_angle(rot @ target_rot.T)
             if np.linalg.norm(dpos) < 1e-6 and np.linalg.norm(drot) < 1e-6:
-                tcp, _ = self.env.tcp_pose(arm)
+                tcp, _ = self.arms.tcp_pose(arm)
                 if np.linalg.norm(tcp - pos) < tol_m:
                     return MoveResult(True, n - 1)
-            dpos = dpos * min(1.0, 0.999 * MAX_DPOS_M / max(np.linalg.norm(dpos), 1e-12))
-            drot = drot * min(1.0, 0.999 * MAX_DROT_RAD / max(np.linalg.norm(drot), 1e-12))
+            dpos = dpos * min(1.0, 0.999 * max_dpos / max(np.linalg.norm(dpos), 1e-12))
+            drot = drot * min(1.0, 0.999 * max_drot / max(np.linalg.norm(drot), 1e-12))
             self.step(self._action({arm: (dpos, drot)}))
-            if self.info["arms"][arm]["unreachable"]:
+            if self.arms.unreachable(arm):
                 return MoveResult(False, n, "target unreachable")
-        tcp, _ = self.env.tcp_pose(arm)
+        tcp, _ = self.arms.tcp_pose(arm)
         ok = np.linalg.norm(tcp - pos) < 5 * tol_m
         return MoveResult(ok, max_steps, "" if ok else "did not settle")
 
@@ -132,14 +131,14 @@ class Roles:
         self.set_gripper(arm, True)
         self.wait(GRASP_SETTLE_STEPS)
         steps = first.steps + second.steps + GRASP_SETTLE_STEPS
-        if not self.env.grasp.held[arm]:
+        if not self.arms.holding(arm):
             return MoveResult(False, steps, "nothing between the pads")
         return MoveResult(True, steps)
 
     def set_gripper(self, arm: str, closed: bool) -> None:
         self._grip[arm] = closed
         if not closed:
-            self.env.grasp.release(self.env.data, arm)
+            self.arms.let_go(arm)
 
     # --- roles ------------------------------------------------------------------------------------------
     def hold(self, point_world: np.ndarray) -> MoveResult:
@@ -147,38 +146,38 @@ class Roles:
         point = np.asarray(point_world, dtype=float)
         if point.shape != (3,) or not np.all(np.isfinite(point)):
             raise InvalidActionError(f"hold point must be a finite (3,) world point, got {point_world!r}")
-        self.env.hold(self.stabilizer, False)
+        self.arms.hold(self.stabilizer, False)
         self.phase = "stabilize"
-        if self.env.task.stabilizer_carries:
+        if self.spec.stabilizer_carries:
             result = self._carry_to(point)
         else:
-            result = self.grasp(self.stabilizer, point, self.env.task.stabilizer_grasp_rot())
+            result = self.grasp(self.stabilizer, point, self.spec.stabilizer_grasp_rot())
         if result.success:
-            self.env.hold(self.stabilizer, True)
+            self.arms.hold(self.stabilizer, True)
             self.hold_point = point
         return result
 
     def _carry_to(self, point: np.ndarray) -> MoveResult:
         """Stabilizer of a ``stabilizer_carries`` task: bring the object it holds to the point's carry pose."""
-        if not self.env.grasp.held[self.stabilizer]:
+        if not self.arms.holding(self.stabilizer):
             return MoveResult(False, 0, "stabilizer holds nothing to carry")
-        if self.env.grasp.held[self.actor]:
+        if self.arms.holding(self.actor):
             # The actor lets go first: carrying what it holds would close a chain through both arms.
             self.set_gripper(self.actor, False)
-            tcp, _ = self.env.tcp_pose(self.actor)
+            tcp, _ = self.arms.tcp_pose(self.actor)
             self.move(self.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02)
-        pos, rot = self.env.task.carry_pose(point)
+        pos, rot = self.spec.carry_pose(point)
         result = self.move(self.stabilizer, pos, rot, max_steps=CARRY_MAX_STEPS)
-        if result.success and not self.env.grasp.held[self.stabilizer]:
+        if result.success and not self.arms.holding(self.stabilizer):
             return MoveResult(False, result.steps, "dropped the carried object")
         return result
 
     def release(self) -> MoveResult:
         """Stabilizer: open, leave hold mode, lift clear and park (a carrying stabilizer only leaves hold mode)."""
         self.phase = "release"
-        self.env.hold(self.stabilizer, False)
+        self.arms.hold(self.stabilizer, False)
         self.hold_point = None
-        if self.env.task.stabilizer_carries:
+        if self.spec.stabilizer_carries:
             return MoveResult(True, 0)
         self.set_gripper(self.stabilizer, False)
         self.lift(self.stabilizer)
@@ -188,7 +187,7 @@ class Roles:
     def lift(self, arm: str) -> MoveResult:
         """Raise ``arm``'s TCP by the approach height (clear of what it just let go)."""
         self.phase = "release"
-        return self.move(arm, self.env.arms[arm].target_pos + [0, 0, APPROACH_HEIGHT_M], max_steps=6, tol_m=0.01)
+        return self.move(arm, self.arms.target_pose(arm)[0] + [0, 0, APPROACH_HEIGHT_M], max_steps=6, tol_m=0.01)
 
     def park(self, arm: str) -> MoveResult:
         """Move an arm to its parking pose, well away from the objects.
@@ -197,18 +196,18 @@ class Roles:
         holds and backs off along its approach axis before parking.
         """
         self.phase = "park"
-        if arm == self.stabilizer and self.env.task.stabilizer_carries and self.env.grasp.held[arm]:
-            self.env.hold(arm, False)
+        if arm == self.stabilizer and self.spec.stabilizer_carries and self.arms.holding(arm):
+            self.arms.hold(arm, False)
             self.set_gripper(arm, False)
             self.wait(GRASP_SETTLE_STEPS)
-            ctl = self.env.arms[arm]
-            self.move(arm, ctl.target_pos - APPROACH_HEIGHT_M * ctl.target_rot[:, 2], max_steps=10, tol_m=0.01)
-        return self.move(arm, self.env.task.park_position(arm), max_steps=40, tol_m=0.01)
+            target_pos, target_rot = self.arms.target_pose(arm)
+            self.move(arm, target_pos - APPROACH_HEIGHT_M * target_rot[:, 2], max_steps=10, tol_m=0.01)
+        return self.move(arm, self.spec.park_position(arm), max_steps=40, tol_m=0.01)
 
     def actor_grasp(self, point_world: np.ndarray) -> MoveResult:
         """Actor: reach the pre-grasp above ``point_world`` and grasp (the acting policy starts from here)."""
         self.phase = "actor_grasp"
-        return self.grasp(self.actor, np.asarray(point_world, float), self.env.task.actor_grasp_rot())
+        return self.grasp(self.actor, np.asarray(point_world, float), self.spec.actor_grasp_rot())
 
     def act(self, action3: np.ndarray) -> tuple[dict, dict]:
         """Actor: one control step in the task's 3-D action space (Δxyz in m, or Δroll/pitch/yaw in rad)."""
@@ -216,8 +215,8 @@ class Roles:
         if a.shape != (3,) or not np.all(np.isfinite(a)):
             raise InvalidActionError(f"actor action must be a finite (3,) array, got shape {a.shape}: {a!r}")
         self.phase = "act"
-        if self.env.task.actor_space == "rpy":
-            delta = (np.zeros(3), np.clip(a, -MAX_DROT_RAD, MAX_DROT_RAD))
+        if self.spec.actor_space == "rpy":
+            delta = (np.zeros(3), np.clip(a, -self.arms.max_drot_rad, self.arms.max_drot_rad))
         else:
-            delta = (np.clip(a, -MAX_DPOS_M, MAX_DPOS_M), np.zeros(3))
+            delta = (np.clip(a, -self.arms.max_dpos_m, self.arms.max_dpos_m), np.zeros(3))
         return self.step(self._action({self.actor: delta}))
