@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import functools
 import logging
-from typing import Any
 
 import numpy as np
 
@@ -40,6 +39,7 @@ from buds.real.pose import matrix_to_quat, rotation_angle, rotvec_to_matrix, ste
 from buds.real.safety import StaleDataError, check_finite, check_step, check_workspace
 from buds.real.ur_arm import ArmReading, LinkDown, RTDEFactory, URArm
 from buds.runtime.interface import CameraInfo, MotionResult
+from buds.runtime.monitor import AnsweredByMonitor
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +65,7 @@ ARRIVED_M, ARRIVED_RAD = 1e-3, 1e-2
 _QUAT_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
 
 
-class URBimanualRobot:
+class URBimanualRobot(AnsweredByMonitor):
     """The real cell behind the runtime's robot interface.
 
     Args:
@@ -451,22 +451,6 @@ class URBimanualRobot:
             return self._holding_tool
         return self.arms[self.actor].gripper_closed and self.arms[self.actor].object_detected()
 
-    # --- the task-monitoring questions: the monitor (operator and gripper) answers ------------------------
-    def actor_grasped(self) -> bool:
-        return self.monitor.actor_grasped()
-
-    def actor_release_needed(self) -> bool:
-        return self.monitor.actor_release_needed()
-
     def release_actor(self) -> MotionResult:
         self._holding_tool = False
         return self._open_and_lift(self.actor)
-
-    def is_done(self) -> bool:
-        return self.monitor.is_done()
-
-    def progress(self) -> float | None:
-        return self.monitor.progress()
-
-    def annotations(self) -> dict[str, Any]:
-        return self.monitor.annotations()

@@ -37,6 +37,27 @@ class TaskMonitor(Protocol):
         """Privileged facts for failure attribution, logged with each loop event (empty where there are none)."""
 
 
+class AnsweredByMonitor:
+    """Mixin of a robot adapter whose task-monitoring answers all come from its ``monitor``."""
+
+    monitor: TaskMonitor
+
+    def actor_grasped(self) -> bool:
+        return self.monitor.actor_grasped()
+
+    def actor_release_needed(self) -> bool:
+        return self.monitor.actor_release_needed()
+
+    def is_done(self) -> bool:
+        return self.monitor.is_done()
+
+    def progress(self) -> float | None:
+        return self.monitor.progress()
+
+    def annotations(self) -> dict[str, Any]:
+        return self.monitor.annotations()
+
+
 class OracleMonitor:
     """The simulator's answers, from the task's :class:`~buds.sim.oracle.Oracle` and progress."""
 

@@ -15,7 +15,7 @@ import numpy as np
 from buds.geometry.camera import CameraInfo
 from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
-from buds.runtime.monitor import OracleMonitor, TaskMonitor
+from buds.runtime.monitor import AnsweredByMonitor, OracleMonitor, TaskMonitor
 from buds.runtime.roles import MoveResult, Observer, Roles
 from buds.sim.arms import SimArms
 from buds.sim.controller import MAX_DPOS_M
@@ -30,7 +30,7 @@ def _result(r: MoveResult, **info: Any) -> MotionResult:
     return MotionResult(bool(r.success), int(r.steps), r.reason, dict(info))
 
 
-class SimRobot:
+class SimRobot(AnsweredByMonitor):
     """A :class:`BimanualRobot` over a reset :class:`BudsEnv`.
 
     Args:
@@ -147,25 +147,9 @@ class SimRobot:
     def wait(self) -> None:
         self.roles.wait(1)
 
-    def actor_grasped(self) -> bool:
-        return self.monitor.actor_grasped()
-
-    def actor_release_needed(self) -> bool:
-        return self.monitor.actor_release_needed()
-
     def release_actor(self) -> MotionResult:
         """Open, lift and park, as :func:`~buds.runtime.scripted.run_scripted_episode` does (a clear view next)."""
         roles = self.roles
         roles.set_gripper(roles.actor, False)
         roles.lift(roles.actor)
         return _result(roles.park(roles.actor))
-
-    # --- episode: the monitor answers -----------------------------------------------------------------
-    def is_done(self) -> bool:
-        return self.monitor.is_done()
-
-    def progress(self) -> float | None:
-        return self.monitor.progress()
-
-    def annotations(self) -> dict[str, Any]:
-        return self.monitor.annotations()
