@@ -8,9 +8,9 @@ import pytest
 
 from buds.errors import SafetyError
 from buds.evaluation.failures import attribute_failure
-from buds.policy.base import Components
+from buds.policy.base import Components, KeypointPrediction
 from buds.runtime import LoopConfig, StabilizeActLoop, run_direct
-from buds.runtime.loop import EndCause
+from buds.runtime.loop import EndCause, KeypointRefused, resolve_point
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from runtime.fakes import FakeArrival, FakePoint, FakePolicy, FakeRobot, W
@@ -73,17 +73,21 @@ def test_monolithic_nan_action_is_refused():
 
 
 def test_hold_point_is_rechecked_after_the_sim_robots_correction(monkeypatch):
-    env = BudsEnv("marker_cap", cameras=(), width=32, height=24)
+    """The robot turns a seen surface point into its grasp point (seen-point and grasp-height corrections); the
+    workspace check is on the corrected point, and the robot checks what it is told to hold once more."""
+    env = BudsEnv("marker_cap", width=32, height=24)
     try:
         obs, _ = env.reset(seed=0)
         robot = SimRobot(env, obs)
-        point = np.asarray(env.task.oracle(env).stabilize_point_world)
-        # A correction (seen-point or grasp height) that moves the point out of the workspace.
+        px = env.task.oracle(env).stabilize_point_px
+        pred = KeypointPrediction(np.asarray(px, float), env.task.keypoint_camera)
+        assert np.all(np.isfinite(resolve_point(robot, pred, robot.observe())))  # a point on the table passes
+        # A correction that moves the point out of the workspace.
         monkeypatch.setattr(env.task, "grasp_point_from_surface", lambda p, role: np.asarray(p) + [0.0, 0.0, 5.0])
-        with pytest.raises(SafetyError, match="after the seen-point correction"):
-            robot.hold(point)
+        with pytest.raises(KeypointRefused, match="outside the workspace"):
+            resolve_point(robot, pred, robot.observe())
         with pytest.raises(SafetyError, match="outside the workspace"):
-            robot.actor_grasp(point)
+            robot.hold(robot.grasp_point(np.asarray(env.task.oracle(env).stabilize_point_world), "stabilizer"))
         assert env.steps == 0, "no arm moved"
     finally:
         env.close()
