@@ -78,7 +78,8 @@ def test_deprojected_oracle_pixels_hold_the_box():
 
 
 def test_top_down_grasp_points_are_raised_clear_of_the_table():
-    from buds.sim.task import MIN_TOPDOWN_GRASP_Z_M, make_task
+    from buds.sim.task import make_task
+    from buds.taskspec import MIN_TOPDOWN_GRASP_Z_M
 
     task = make_task("workcell")
     low = np.array([0.0, 0.5, 0.004])

@@ -33,8 +33,8 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
         assert len(r["trials"]) == 2 and 0.0 <= r["mean"] <= 1.0
         assert set(r["failures"]) >= {"stabilize_point", "restabilize", "grasp", "acting"}
     assert rows[("oracle", "train")]["mean"] > 0.6  # the oracle upper bound works through the runtime
-    for part in ("keypoint", "grasp", "restab", "acting", "acting_40", "bc_stabilizer", "monolithic"):
-        assert (out / "models" / "marker_cap" / part / "model.safetensors").exists(), part
+    trained = {p.name for p in (out / "models" / "marker_cap").iterdir() if (p / "model.safetensors").exists()}
+    assert trained == {"keypoint", "grasp", "restab", "acting", "monolithic"}  # what the three methods load, only
     report = (out / "report.md").read_text()
     assert "Table 1" in report and "Marker Cap" in report and "90.1" in report  # the paper's figure beside ours
     assert (out / "success.png").stat().st_size > 1000

@@ -214,3 +214,20 @@ def test_the_monitors_answer_the_task_questions():
     assert oracle.actor_grasped() is False and oracle.progress() == 0.0 and not oracle.is_done()
     assert oracle.annotations()["subtask"] == 0 and oracle.annotations()["progress"] == 0.0
     env.close()
+
+
+def test_a_scripted_episode_that_raises_stops_instead_of_passing_as_a_bad_episode(monkeypatch):
+    from buds.runtime.scripted import ScriptedEpisodeError, run_scripted_episode
+    from buds.sim.env import BudsEnv
+
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=0)
+    expert = env.task.make_actor_expert(np.random.default_rng(0))
+
+    def broken(env):
+        raise ZeroDivisionError("a bug in the expert")
+
+    monkeypatch.setattr(expert, "action", broken)
+    with pytest.raises(ScriptedEpisodeError, match="a bug in the expert"):
+        run_scripted_episode(env, "oracle", expert, max_steps=80)
+    env.close()

@@ -130,7 +130,8 @@ def gaussian_heatmap(keypoints: torch.Tensor, size: tuple[int, int], sigma: floa
 
 def heatmap_peak(logits: torch.Tensor) -> torch.Tensor:
     """Keypoints (B, 2) (u, v) from heatmap logits (B, H, W): the arg-max pixel, refined by fitting a parabola
-    to the log-probabilities of its neighbours along each axis (exact for a Gaussian peak)."""
+    to the log-probabilities of its neighbours along each axis (exact for a Gaussian peak); NaN for a heatmap with
+    a non-finite logit."""
     b, h, w = logits.shape
     logp = F.logsigmoid(logits.float())
     flat = logp.flatten(1).argmax(1)
@@ -151,4 +152,8 @@ def heatmap_peak(logits: torch.Tensor) -> torch.Tensor:
     at_edge_v = (row == 0) | (row == h - 1)
     du = torch.where(at_edge_u, torch.zeros_like(c), offset(c, left, right))
     dv = torch.where(at_edge_v, torch.zeros_like(c), offset(c, up, down))
-    return torch.stack([col.float() + 0.5 + du, row.float() + 0.5 + dv], dim=1)
+    uv = torch.stack([col.float() + 0.5 + du, row.float() + 0.5 + dv], dim=1)
+    # A heatmap with a NaN or infinite logit has no peak: its keypoint is NaN, which the runtime refuses, rather than
+    # the arg-max of garbage (a finite corner pixel).
+    broken = ~torch.isfinite(logits.flatten(1)).all(1)
+    return torch.where(broken[:, None], torch.full_like(uv, float("nan")), uv)

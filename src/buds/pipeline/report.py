@@ -42,7 +42,10 @@ def _counts(counts: tuple[int, ...] | None) -> str:
 def _failures(row: dict | None) -> str:
     if row is None:
         return "—"
-    return " / ".join(str(row["failures"].get(label, 0)) for label in FAILURE_LABELS)
+    errors = row["failures"].get("error", 0)  # trials that raised: not one of the paper's four parts
+    return " / ".join(str(row["failures"].get(label, 0)) for label in FAILURE_LABELS) + (
+        f" (+{errors} error)" if errors else ""
+    )
 
 
 def table1(rows: list[dict], tasks: tuple[str, ...]) -> str:

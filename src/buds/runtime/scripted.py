@@ -14,16 +14,23 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from buds.errors import UnknownNameError
+from buds.errors import BudsError, UnknownNameError
 from buds.policy.base import Components
 from buds.policy.oracle import ExpertActing, OracleGraspPoint, OraclePoint, OracleRestab
-from buds.runtime.loop import EpisodeLog, LoopConfig, StabilizeActLoop
+from buds.runtime.loop import EndCause, EpisodeLog, LoopConfig, StabilizeActLoop
 from buds.runtime.roles import Observer
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.scripted import ActorExpert
 
 CONDITIONS = ("oracle", "none", "poor", "no_restab")
+
+
+class ScriptedEpisodeError(BudsError, RuntimeError):
+    """A scripted episode raised inside the loop: with oracle parts that is a bug in a task or its expert, so it
+    stops the collection or check instead of becoming an episode that ``min_progress`` quietly drops."""
+
+
 # Oracle parts are exact: restabilize on the first positive step, keep the scripted actor's state across a
 # restabilize (it tracks the scene), and take world points directly (no image, so no need to clear the view).
 SCRIPTED_LOOP = LoopConfig(reset_after_restab=False, clear_view=False, restab_consecutive=1)
@@ -102,4 +109,6 @@ def run_scripted_episode(
     robot.roles.observers.extend(observers or [])
     components, config = scripted_components(env, condition, expert, late_restab)
     log = StabilizeActLoop(robot, components, config).run()
+    if log.end_cause == EndCause.EXCEPTION.value:  # with oracle parts only a bug raises: never a quiet bad episode
+        raise ScriptedEpisodeError(f"scripted {condition} episode of {env.task.name} raised: {log.reason}")
     return EpisodeResult(float(env.task.progress(env)), int(env.steps), log.restabilizations, log)
