@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import shutil
+
+import numpy as np
 import pytest
 
 from buds.evaluation import EvalConfig, run
+from buds.evaluation.methods import ABLATIONS, load_method
+from buds.policy.oracle import ExpertActing, OracleGraspPoint, OracleRestab, OracleStabilizePoint
+from buds.sim.env import BudsEnv
+from buds.sim.task import make_task
 
 TASK = "workcell"
 
@@ -22,3 +29,36 @@ def test_parallel_workers_match_in_process(models):
     serial, parallel = run(EvalConfig(**base)), run(EvalConfig(**base, workers=2))
     assert [t["progress"] for t in serial["trials"]] == [t["progress"] for t in parallel["trials"]]
     assert [t["steps"] for t in serial["trials"]] == [t["steps"] for t in parallel["trials"]]
+
+
+@pytest.mark.parametrize("method", list(ABLATIONS))
+def test_an_ablation_replaces_exactly_its_part_by_the_oracle(models, tmp_path, method):
+    """The replaced part's folder is not needed; that slot holds the oracle, every other slot the learned part."""
+    part = ABLATIONS[method]
+    root = tmp_path / "models"
+    shutil.copytree(models / TASK, root / "probe_box")  # a task with a scripted actor (conftest.py)
+    shutil.rmtree(root / "probe_box" / part)
+    task = make_task("probe_box")
+    loaded = load_method(method, root, task)
+    env = BudsEnv(task, width=64, height=48, cameras=loaded.cameras())
+    try:
+        env.reset(seed=0)
+        c = loaded.components(env, np.random.default_rng(0))
+    finally:
+        env.close()
+    oracle = {
+        "keypoint": isinstance(c.keypoint, OracleStabilizePoint) and c.keypoint.pixels_only,
+        "grasp": isinstance(c.grasp, OracleGraspPoint) and c.grasp.pixels_only,
+        "restab": isinstance(c.restab, OracleRestab),
+        "acting": isinstance(c.acting, ExpertActing),
+    }
+    assert oracle == {p: p == part for p in oracle}
+    assert loaded.loop_config.reset_after_restab == (part != "acting")  # the expert keeps its state
+
+
+@pytest.mark.slow
+def test_an_ablation_runs_an_episode(models):
+    result = run(
+        EvalConfig(task=TASK, method="buds+oracle-restab", models=str(models), trials=1, max_steps=6, width=64, height=48)
+    )
+    assert result["method"] == "buds+oracle-restab" and len(result["trials"]) == 1

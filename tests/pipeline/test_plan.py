@@ -35,3 +35,17 @@ def test_chosen_methods_collect_and_train_only_what_they_load():
     assert set(models_for("cut_vegetable", ("buds-40demo",))) == {"keypoint", "restab", "acting_40"}
     assert models_for("marker_cap", ("oracle",)) == {} and datasets_for("marker_cap", ("oracle",)) == {}
     assert set(models_for("marker_cap", ("monolithic",))) == {"monolithic"}
+
+
+def test_the_ablation_rows_swap_one_part_each_and_skip_a_pregrasped_tools_grasp():
+    marker = {r.method for r in rows_for("marker_cap")}
+    assert {"buds+oracle-keypoint", "buds+oracle-grasp", "buds+oracle-restab", "buds+oracle-acting"} <= marker
+    cut = {r.method for r in rows_for("cut_vegetable")}
+    assert "buds+oracle-grasp" not in cut and "buds+oracle-acting" in cut
+    jacket = [r for r in rows_for("jacket_zip") if r.method.startswith("buds+oracle")]
+    assert {r.start for r in jacket} == {"clean"} and {r.variant for r in jacket} == {"train"}
+    # Each collects and trains only the learned parts it keeps.
+    assert set(models_for("marker_cap", ("buds+oracle-keypoint",))) == {"grasp", "restab", "acting"}
+    assert set(models_for("marker_cap", ("buds+oracle-grasp",))) == {"keypoint", "restab", "acting"}
+    assert set(models_for("marker_cap", ("buds+oracle-acting",))) == {"keypoint", "grasp", "restab"}
+    assert set(models_for("marker_cap", ("buds+oracle-restab",))) == {"keypoint", "grasp", "acting"}

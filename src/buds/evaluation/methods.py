@@ -9,6 +9,13 @@
 | ``buds-40demo`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting_40`` | f^k | f^r | π^a (40 demos) |
 | ``oracle`` | nothing | oracle point | oracle | scripted expert |
 | ``oracle-pixels`` | nothing | oracle *pixel*, deprojected with depth | oracle | scripted expert |
+| ``buds+oracle-<part>`` | ``buds``'s, less ``<part>`` | ``buds`` with exactly one learned part replaced by its oracle | | |
+
+The four ablation methods (:data:`ABLATIONS`: ``buds+oracle-keypoint``, ``buds+oracle-grasp``,
+``buds+oracle-restab``, ``buds+oracle-acting``) say by measurement which learned part holds a task back. Each
+replaces one part by an oracle of the same output: f^k and f^g by the oracle *pixel* (deprojected with depth, as
+the learned model's pixel is), f^r by the oracle "restabilize needed", π^a by the scripted expert (which tracks
+simulator state across a restabilize, so π^a is not reset after one).
 
 ``oracle-pixels`` is a diagnostic, not a paper row: the learned pipeline's geometric upper bound (a perfect f^k
 and f^g still go through the depth image, so occlusion by an arm or a surface below the grasp height shows).
@@ -40,7 +47,23 @@ from buds.runtime.loop import LoopConfig
 from buds.sim.env import ARMS, BudsEnv
 from buds.sim.task import Task
 
-METHODS = ("buds", "bc-stabilizer", "no-restable", "monolithic", "buds-40demo", "oracle", "oracle-pixels")
+# ``buds`` with one learned part replaced by its oracle: method name -> the part.
+ABLATIONS = {
+    "buds+oracle-keypoint": "keypoint",
+    "buds+oracle-grasp": "grasp",
+    "buds+oracle-restab": "restab",
+    "buds+oracle-acting": "acting",
+}
+METHODS = (
+    "buds",
+    "bc-stabilizer",
+    "no-restable",
+    "monolithic",
+    "buds-40demo",
+    "oracle",
+    "oracle-pixels",
+    *ABLATIONS,
+)
 ORACLE_METHODS = ("oracle", "oracle-pixels")
 # Sub-folders of MODELS/<task>/ each method needs (``grasp`` is optional everywhere).
 MODEL_PARTS = {
@@ -51,6 +74,7 @@ MODEL_PARTS = {
     "buds-40demo": ("keypoint", "restab", "acting_40"),
     "oracle": (),
     "oracle-pixels": (),
+    **{m: tuple(p for p in ("keypoint", "restab", "acting") if p != part) for m, part in ABLATIONS.items()},
 }
 OPTIONAL_PARTS = ("grasp",)
 
@@ -106,11 +130,12 @@ class Method:
                 restab=OracleRestab(env),
             )
         bc = self.name == "bc-stabilizer"
+        oracle = ABLATIONS.get(self.name)
         return Components(
-            acting=L["acting"],
-            keypoint=None if bc else L["keypoint"],
-            grasp=L.get("grasp"),
-            restab=L.get("restab"),
+            acting=ExpertActing(env, env.task.make_actor_expert(rng, noise=0.0)) if oracle == "acting" else L["acting"],
+            keypoint=None if bc else OracleStabilizePoint(env, True) if oracle == "keypoint" else L["keypoint"],
+            grasp=OracleGraspPoint(env, True) if oracle == "grasp" else L.get("grasp"),
+            restab=OracleRestab(env) if oracle == "restab" else L.get("restab"),
             stabilizer_policy=L["bc_stabilizer"] if bc else None,
             arrival=OracleArrival(env) if bc else None,
             restab_threshold=self._threshold(),
@@ -148,13 +173,16 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
             f"method {name!r} needs {', '.join(str(root / p) for p in missing)} (each a `buds train` run folder "
             f"with model.safetensors + config.json)"
         )
+    if ABLATIONS.get(name) == "acting":  # the expert keeps its state across a restabilize
+        loop_config = replace(loop_config, reset_after_restab=False)
     learned: dict[str, object] = {}
     if name == "monolithic":
         learned["monolithic"] = load_bc_policy(root / "monolithic", (14,))
         return Method(name, task, learned, loop_config)
     acting = "acting_40" if name == "buds-40demo" else "acting"
-    learned["acting"] = load_bc_policy(root / acting, (3,))
-    if (root / "grasp" / "config.json").exists():
+    if acting in MODEL_PARTS[name]:
+        learned["acting"] = load_bc_policy(root / acting, (3,))
+    if (root / "grasp" / "config.json").exists() and ABLATIONS.get(name) != "grasp":
         learned["grasp"] = load_point_model(root / "grasp", task.keypoint_camera)
     if "restab" in MODEL_PARTS[name]:
         learned["restab"] = load_restab(root / "restab")
@@ -167,4 +195,4 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     return Method(name, task, learned, loop_config)
 
 
-__all__ = ["METHODS", "MODEL_PARTS", "ORACLE_METHODS", "OPTIONAL_PARTS", "Method", "load_method"]
+__all__ = ["ABLATIONS", "METHODS", "MODEL_PARTS", "ORACLE_METHODS", "OPTIONAL_PARTS", "Method", "load_method"]

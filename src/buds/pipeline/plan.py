@@ -57,7 +57,8 @@ def models_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str,
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
     if methods:
         needed = {part for m in methods for part in MODEL_PARTS[m]}
-        if needed & {"acting", "acting_40"}:  # an actor that may need to grasp first
+        # An actor that may need to grasp first: every stabilize-and-act method with a learned f^g.
+        if any(m not in ("monolithic", "oracle", "oracle-pixels", "buds+oracle-grasp") for m in methods):
             needed |= set(OPTIONAL_PARTS)
         models = {k: v for k, v in models.items() if k in needed}
     return models
@@ -84,11 +85,14 @@ class Row:
 
 
 def rows_for(task: str) -> list[Row]:
-    """The paper's Table 1 and Table 2 rows for ``task`` (plus the oracle upper bound and Monolithic).
+    """The paper's Table 1 and Table 2 rows for ``task`` (plus the oracle upper bound, Monolithic and the
+    component ablation: BUDS with one part replaced by its oracle).
 
     The task's tags say which: ``no_restable`` adds the No-Restable rows (the paper evaluates it on Jacket Zip and
     Cut Vegetable), ``ood`` the out-of-distribution rows of Table 2 on the first start condition.
     """
+    from buds.evaluation.methods import ABLATIONS
+
     tags = task_class(check_task(task)).tags
     starts = starts_of(task)
     rows: list[Row] = []
@@ -99,6 +103,10 @@ def rows_for(task: str) -> list[Row]:
         if "no_restable" in tags:
             rows.append(Row(task, "no-restable", start=start))
     rows.append(Row(task, "monolithic", start=starts[0]))
+    # BUDS with one part replaced by its oracle, on the first start (no f^g when the actor starts holding its tool).
+    for method, part in ABLATIONS.items():
+        if not (part == "grasp" and task_class(task).actor_pregrasped):
+            rows.append(Row(task, method, start=starts[0]))
     if "ood" in tags:  # Table 2: out-of-distribution objects
         start = starts[0]
         rows += [

@@ -98,6 +98,24 @@ def table2(rows: list[dict], tasks: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
+def ablation_table(rows: list[dict], tasks: tuple[str, ...]) -> str:
+    """Markdown: BUDS with one learned part replaced by its oracle, per task on its first start; the part whose
+    oracle gains the most is the one that holds the task back."""
+    from buds.evaluation.methods import ABLATIONS
+
+    lines = [
+        "| Task | BUDS | oracle f^k | oracle f^g | oracle f^r | oracle π^a | all oracle | BUDS failures ŵˢ / πᵃ / fʳ / G |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for task in tasks:
+        start = starts_of(task)[0]
+        cells = [_pct(_find(rows, task, "buds", start=start))]
+        cells += [_pct(_find(rows, task, method, start=start)) for method in ABLATIONS]
+        cells += [_pct(_find(rows, task, "oracle", start=start)), _failures(_find(rows, task, "buds", start=start))]
+        lines.append(f"| {_title(task, start)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     """Success ± std per task (and start) and method, on the training objects."""
     import matplotlib
@@ -181,6 +199,12 @@ our figure first, the paper's real-robot figure in brackets. Failure counts use 
 {table2(rows, tasks) if any("ood" in task_class(t).tags for t in tasks) else "(no task with out-of-distribution objects was run)"}
 
 ![success](success.png)
+
+## BUDS with one part replaced by its oracle
+Each column swaps exactly one learned part for its oracle (f^k and f^g: the oracle pixel, deprojected with depth;
+fʳ: the oracle's "restabilize needed"; πᵃ: the scripted expert); "—": not run, or no such part (a pre-grasped tool).
+
+{ablation_table(rows, tasks)}
 
 ## Time
 This run took {results["wall_s"] / 60:.1f} min; stages finished by earlier runs were reused. Minutes per stage, each
