@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from buds.cli.options import count, image_size, new_file, nonnegative
+from buds.cli.options import count, image_size, new_file, nonnegative, workers
 
 NAME = "collect"
 HELP = "record a dataset in simulation (acting, keypoint, grasp, restab, stabilizer or bimanual)"
@@ -34,6 +34,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="actor noise, a fraction of each phase's speed (default: the task's demo_noise for acting, else 0)",
     )
+    p.add_argument(
+        "--workers", type=workers, default=1, help="processes running episodes (at most the CPU cores; 1: this one)"
+    )
+    p.add_argument(
+        "--ray",
+        default="",
+        metavar="ADDRESS",
+        help="run the episodes as Ray tasks on the cluster at ADDRESS (HOST:PORT, or 'local' for a Ray instance of "
+        "this machine on 127.0.0.1); needs pip install 'buds[cluster]'; --workers is then ignored",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -54,6 +64,8 @@ def main(args: argparse.Namespace) -> int:
             noise=args.noise,
             resume=args.resume,
             overwrite=args.overwrite,
+            workers=args.workers,
+            ray=args.ray,
         )
     )
     print(

@@ -22,6 +22,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--start", default="", help="start condition (Jacket Zip: clean, occluded)")
     p.add_argument("--trials", type=count, default=10)
     p.add_argument("--workers", type=workers, default=1, help="parallel processes (at most the CPU cores)")
+    p.add_argument(
+        "--ray",
+        default="",
+        metavar="ADDRESS",
+        help="run the trials as Ray tasks on the cluster at ADDRESS (HOST:PORT, or 'local' for a Ray instance of "
+        "this machine on 127.0.0.1); every node needs --models at the same path; needs pip install 'buds[cluster]'",
+    )
     p.add_argument("--seed-offset", type=nonnegative, default=0, help="added to the evaluation seeds (100000 + i)")
     p.add_argument("--max-steps", type=nonnegative, default=0, help="step budget per trial (0: the task's)")
     p.add_argument("--width", type=image_side, default=160)
@@ -51,6 +58,7 @@ def main(args: argparse.Namespace) -> int:
         start=args.start,
         trials=args.trials,
         workers=args.workers,
+        ray=args.ray,
         seed_offset=args.seed_offset,
         max_steps=args.max_steps,
         width=args.width,

@@ -12,29 +12,28 @@ Kinds (defaults are the paper's sizes):
 | ``bimanual`` | whole episodes with 14-D actions for Monolithic | 20 demos |
 
 Only episodes the scripted expert finished (progress ≥ ``min_progress``) give acting/stabilizer/bimanual demos.
+
+Each episode is an independent job (:mod:`buds.collection.episode`) run by :mod:`buds.parallel` in this process,
+in worker processes (``workers``) or on a Ray cluster (``ray``); this process writes what they give, in seed order.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from buds import keys
+from buds.collection.episode import Item, episode_plan, record_episode
 from buds.errors import ConfigError, UnknownNameError
-from buds.runtime.roles import Roles
-from buds.runtime.scripted import run_scripted_episode
-from buds.runtime.sim_robot import SimRobot
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
-from buds.sim.env import ARMS, BudsEnv, check_image_size
-from buds.sim.scripted import ActorExpert
+from buds.sim.env import BudsEnv, check_image_size  # noqa: F401  (BudsEnv: tests patch collect.BudsEnv.reset)
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
 DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
-RESTAB_FRAMES = 100  # per rollout, as the paper
 MAX_ATTEMPT_FACTOR = 4  # give up after n * this many episodes
+RETRIES = 2  # reruns of an episode whose worker died
 
 
 @dataclass(frozen=True)
@@ -53,6 +52,13 @@ class CollectConfig:
             ``demo_noise`` for ``acting`` demos, 0 for every other kind. The noisy action is executed and the
             expert's clean action recorded as the label (DART), so ``acting`` demos show corrections.
         min_progress: episodes below this progress give no demos.
+        workers: processes running episodes on this machine (1: this process).
+        ray: a Ray cluster's address (``HOST:PORT``; ``local``: a Ray instance of this machine on 127.0.0.1) to
+            run the episodes as Ray tasks instead; empty: no Ray. Needs ``pip install buds[cluster]``.
+
+    Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
+    jobs and this process writes their items in seed order. An episode whose worker died is rerun
+    (:data:`RETRIES` times); the file never holds a part of one.
     """
 
     task: str
@@ -69,6 +75,8 @@ class CollectConfig:
     progress_bar: bool = True
     resume: bool = False
     overwrite: bool = False
+    workers: int = 1
+    ray: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -82,6 +90,8 @@ class CollectConfig:
             raise ConfigError(f"CollectConfig.seed={self.seed}: training seeds must lie in [0, {EVAL_SEED_BASE})")
         if self.noise is not None and not 0.0 <= self.noise <= 0.5:
             raise ConfigError(f"CollectConfig.noise={self.noise} outside [0, 0.5]")
+        if self.workers < 1:
+            raise ConfigError(f"CollectConfig.workers={self.workers} must be ≥ 1")
 
     @property
     def count(self) -> int:
@@ -90,80 +100,6 @@ class CollectConfig:
     @property
     def first_seed(self) -> int:
         return COLLECT_SEED_BASE[self.kind] if self.seed is None else self.seed
-
-
-class _Recorder:
-    """Observer that remembers the observation before each step and labels steps by the roles' phase."""
-
-    def __init__(self, roles: Roles, first_obs: dict, first_info: dict, expert: ActorExpert):
-        self.roles, self.expert = roles, expert
-        self.prev_obs, self.prev_info = first_obs, first_info
-        # (phase, obs_before, action14, info_before, info, actor label: the expert's clean action in act steps)
-        self.steps: list[tuple[str, dict, np.ndarray, dict, dict, np.ndarray | None]] = []
-
-    def __call__(self, obs: dict, action14: np.ndarray, info: dict) -> None:
-        phase = self.roles.phase
-        label = np.asarray(self.expert.clean_action, np.float32) if phase == "act" else None
-        self.steps.append((phase, self.prev_obs, np.asarray(action14, np.float32), self.prev_info, info, label))
-        self.prev_obs, self.prev_info = obs, info
-
-
-def _env_meta(env: BudsEnv, config: CollectConfig) -> dict:
-    return {
-        "env_name": f"buds/{config.task}",
-        "task": config.task,
-        "variant": config.variant,
-        "start": config.start,
-        "cameras": list(env.cameras),
-        "policy_cameras": list(env.task.policy_cameras),
-        "actor_space": env.task.actor_space,
-        "image_size": [config.width, config.height],
-        "control_hz": 10,
-        "kind": config.kind,
-    }
-
-
-def _obs_subset(obs: dict, cameras: tuple[str, ...]) -> dict:
-    out = {keys.image_key(c): obs[keys.image_key(c)] for c in cameras}
-    out[keys.PROPRIO] = obs[keys.PROPRIO]
-    out[keys.EE_POSE] = obs[keys.EE_POSE]
-    out[keys.TCP_OFFSET] = obs[keys.TCP_OFFSET]
-    return out
-
-
-def _arm_slice(arm: str) -> slice:
-    k = ARMS.index(arm)
-    return slice(7 * k, 7 * k + 7)
-
-
-def _segments(steps, phase: str):
-    """Runs of consecutive steps in ``phase``."""
-    run: list = []
-    for step in steps:
-        if step[0] == phase:
-            run.append(step)
-        elif run:
-            yield run
-            run = []
-    if run:
-        yield run
-
-
-def _region_mask(env: BudsEnv, camera: str, depth: np.ndarray, kind: str, point_world: np.ndarray) -> np.ndarray:
-    """Pixels (H, W) whose surface point is a valid stabilizing point (keypoint sets) or within 1.5 cm of the
-    grasp point (grasp sets)."""
-    cam = env.camera(camera)
-    vs, us = np.mgrid[0 : cam.height, 0 : cam.width]
-    uv = np.stack([us.ravel() + 0.5, vs.ravel() + 0.5], axis=1)
-    z = depth.ravel()
-    mask = np.zeros(z.shape, dtype=bool)
-    valid = z > 0
-    pts = cam.deproject(uv[valid], z[valid])
-    if kind == "keypoint":
-        mask[valid] = env.task.in_stabilize_region(env, pts)
-    else:
-        mask[valid] = np.linalg.norm(pts - point_world, axis=1) < 0.015
-    return mask.reshape(cam.height, cam.width)
 
 
 def run(config: CollectConfig) -> dict:
@@ -185,6 +121,8 @@ def run(config: CollectConfig) -> dict:
 def _collect(config: CollectConfig, out: Path) -> dict:
     from tqdm import tqdm
 
+    from buds.parallel import imap_jobs
+
     if out.exists() and not (config.resume or config.overwrite):
         raise ConfigError(
             f"{out} exists; pass --resume to add to it (from the next unused seed, until it holds --n items) or "
@@ -194,80 +132,60 @@ def _collect(config: CollectConfig, out: Path) -> dict:
     from buds.data.episodes import EpisodeWriter
     from buds.data.keypoints import KeypointSetWriter
     from buds.data.restab import RestabSetWriter
-    from buds.sim.task import make_task
 
-    probe = make_task(config.task, variant=config.variant, start=config.start)
-    if config.kind == "grasp" and probe.actor_pregrasped:
-        raise ConfigError(
-            f"{config.task}'s actor holds its tool from the start and never grasps: there is no grasp data to "
-            "collect (the task needs no grasp model)"
-        )
-    cameras = tuple(dict.fromkeys((probe.keypoint_camera, *probe.policy_cameras)))
-    record_cameras = {
-        "acting": tuple(probe.policy_cameras),
-        "restab": tuple(probe.policy_cameras),
-        "stabilizer": cameras,
-        "bimanual": cameras,
-    }.get(config.kind, (probe.keypoint_camera,))
-    # Keypoint images of the training objects cycle through the task's keypoint-training variants (Jacket Zip:
-    # three jackets); any other variant (a user's explicit --variant easy) is collected as asked.
-    variants = probe.keypoint_variants if config.kind == "keypoint" and config.variant == "train" else (config.variant,)
-    # Keypoint and grasp sets need one image per (re)stabilize / pre-grasp: render on demand, not every step.
-    obs_cameras = () if config.kind in ("keypoint", "grasp") else record_cameras
-    envs = {
-        v: BudsEnv(
-            config.task, variant=v, cameras=obs_cameras, width=config.width, height=config.height, start=config.start
-        )
-        for v in variants
-    }
-    meta = _env_meta(next(iter(envs.values())), config)
-    made, seed = _existing(config, out, meta)
-    episodes = max(0, seed - config.first_seed)  # as an uninterrupted run: variants and late restabs cycle by it
-    already = made
+    plan = episode_plan(config)
+    made, seed = _existing(config, out, plan.meta)
+    first = max(0, seed - config.first_seed)  # as an uninterrupted run: variants and late restabs cycle by it
+    limit = config.count * MAX_ATTEMPT_FACTOR + 10
+    already, episodes = made, first
+    if made >= config.count:
+        return _summary(config, out, made, already, episodes)
     if config.kind in ("acting", "stabilizer", "bimanual"):
-        writer = EpisodeWriter(out, meta)
+        writer = EpisodeWriter(out, plan.meta)
     elif config.kind == "restab":
-        writer = RestabSetWriter(out, cameras=record_cameras, meta=meta)
+        writer = RestabSetWriter(out, cameras=plan.record_cameras, meta=plan.meta)
     else:
-        writer = KeypointSetWriter(out, meta=meta)
-    noise = config.noise if config.noise is not None else (probe.demo_noise if config.kind == "acting" else 0.0)
+        writer = KeypointSetWriter(out, meta=plan.meta)
+    # Episodes are jobs (seed, episode index), run in this process, in worker processes or on Ray; this process
+    # alone writes, whole items in seed order, so every backend writes the same file. Episodes past the one that
+    # completes the dataset (run ahead by the workers) are discarded.
+    jobs = ((seed + k, first + k) for k in range(limit - first))
+    results = imap_jobs(
+        functools.partial(record_episode, config), jobs, workers=config.workers, ray_address=config.ray, retries=RETRIES
+    )
     bar = tqdm(
         total=config.count, desc=f"collect {config.kind} {config.task}", unit="item", disable=not config.progress_bar
     )
     try:
-        while made < config.count:
-            if episodes >= config.count * MAX_ATTEMPT_FACTOR + 10:
-                raise ConfigError(
-                    f"collected only {made}/{config.count} {config.kind} items in {episodes} episodes: the scripted "
-                    f"expert rarely finishes {config.task} ({config.variant}); lower --min-progress or check the task"
-                )
-            env = envs[variants[episodes % len(variants)]]
-            obs, info = env.reset(seed=seed)
-            robot = SimRobot(env, obs)
-            expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=noise)
-            recorder = _Recorder(robot.roles, obs, info, expert)
-            robot.roles.observers.append(recorder)
-            snapshots: list[dict] = []
-            if config.kind in ("keypoint", "grasp"):
-                robot.roles.phase_listeners.append(_snapshotter(env, config.kind, snapshots))
-            late = None
-            if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
-                late = (episodes % env.task.restabilizations, RESTAB_FRAMES // 2)
-            result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late)
+        for _, items in results:
             episodes += 1
-            seed += 1
-            if config.kind in ("keypoint", "grasp"):
-                made += _write_snapshots(config, env, writer, snapshots, seed - 1, made)
-            else:
-                made += _write(config, env, writer, recorder.steps, record_cameras, result.progress, seed - 1, made)
+            made += _replay(writer, items[: config.count - made])
             bar.n = min(made, config.count)
             bar.refresh()
+            if made >= config.count:
+                break
+        else:
+            raise ConfigError(
+                f"collected only {made}/{config.count} {config.kind} items in {episodes} episodes: the scripted "
+                f"expert rarely finishes {config.task} ({config.variant}); lower --min-progress or check the task"
+            )
     finally:
+        results.close()  # stops the episodes still running ahead
         bar.close()
-        for env in envs.values():
-            env.close()
         if hasattr(writer, "close"):
             writer.close()
+    return _summary(config, out, made, already, episodes)
+
+
+def _replay(writer, items: list[Item]) -> int:
+    """Store ``items`` (see :mod:`buds.collection.episode`) with ``writer``; returns how many were stored."""
+    for item in items:
+        for method, args, kwargs in item:
+            getattr(writer, method)(*args, **kwargs)
+    return len(items)
+
+
+def _summary(config: CollectConfig, out: Path, made: int, already: int, episodes: int) -> dict:
     return {
         "task": config.task,
         "kind": config.kind,
@@ -319,99 +237,3 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
     keep = seeds.index(seeds[-1])  # items come in seed order: the last seed's are the trailing ones
     drop_units(out, prefix, keep)
     return keep, seeds[-1]
-
-
-def _snapshotter(env: BudsEnv, kind: str, snapshots: list[dict]):
-    """Phase listener: when the stabilizer starts to (re)stabilize (``keypoint``) or the actor starts its
-    pre-grasp (``grasp``), render the keypoint camera and read the oracle — the scene just before the arm moves."""
-    phase = "stabilize" if kind == "keypoint" else "actor_grasp"
-    which = "stabilize_point" if kind == "keypoint" else "actor_grasp"
-    camera = env.task.keypoint_camera
-
-    def listen(new_phase: str) -> None:
-        if new_phase != phase:
-            return
-        point, px = env.task.oracle(env).point(which)
-        if not np.all(np.isfinite(px)):  # no labelled pixel now
-            return
-        rgb, depth = env.render_camera(camera, depth=True)
-        cam = env.camera(camera)
-        snapshots.append(
-            {
-                "image": rgb,
-                "keypoint": np.asarray(px, np.float32),
-                "depth": depth,
-                "region": _region_mask(env, camera, depth, kind, point),
-                "point_world": point,
-                "K": cam.K,
-                "T_world_cam": cam.T_world_cam,
-            }
-        )
-
-    return listen
-
-
-def _write_snapshots(config, env, writer, snapshots, seed, made) -> int:
-    written = 0
-    for snap in snapshots[: config.count - made]:
-        image, keypoint = snap.pop("image"), snap.pop("keypoint")
-        writer.add(image, keypoint, camera=env.task.keypoint_camera, task=config.task, episode=seed, seed=seed, **snap)
-        written += 1
-    return written
-
-
-def _write_restab(writer, steps, cameras, seed) -> int:
-    """One restab rollout of ``RESTAB_FRAMES`` frames over the acting and pre-grasp steps, in three thirds: the 1s
-    from the first one on (the delayed restabilize), the 0s just before it (the hard negatives at the boundary) and 0s
-    spread evenly over the rest of the episode — every segment, including the first frames after each hold and the
-    segment after the last restabilize, which f^r sees at run time and must call 0."""
-    frames = [s for s in steps if s[0] in ("act", "actor_grasp")]
-    labels = np.array([s[3]["oracle"].restabilize_needed for s in frames])
-    ones = np.flatnonzero(labels)
-    if len(ones) == 0:
-        return 0
-    third = RESTAB_FRAMES // 3
-    ones = ones[: RESTAB_FRAMES - 2 * third]
-    zeros = np.flatnonzero(~labels)
-    boundary = zeros[zeros < ones[0]][-third:]
-    rest = np.setdiff1d(zeros, boundary)
-    take = min(len(rest), RESTAB_FRAMES - len(ones) - len(boundary))
-    spread = rest[np.round(np.linspace(0, len(rest) - 1, take)).astype(int)] if take else rest[:0]
-    for k in np.union1d(np.union1d(ones, boundary), spread):
-        obs = frames[k][1]
-        writer.add_step({c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k))
-    writer.end_episode(seed)
-    return 1
-
-
-def _write(config, env, writer, steps, cameras, progress, seed, made) -> int:
-    """Write what one episode gives for ``config.kind``; returns the number of items written."""
-    remaining = config.count - made
-    if config.kind == "restab":
-        return _write_restab(writer, steps, cameras, seed)
-    if progress < config.min_progress:
-        return 0
-    if config.kind == "bimanual":
-        for _, obs, action, *_ in steps:
-            writer.add_step(_obs_subset(obs, cameras), action, reward=0.0, done=False)
-        writer.end_episode({"seed": seed, "progress": progress})
-        return 1
-    phase = "act" if config.kind == "acting" else "stabilize"
-    written = 0
-    for segment in _segments(steps, phase):
-        if written >= remaining:
-            break
-        if config.kind == "stabilizer":
-            moving = [s for s in segment if np.linalg.norm(s[2][_arm_slice(env.task.stabilizer_arm)][:3]) > 1e-6]
-            segment = moving
-            if len(segment) < 2:
-                continue
-        for k, (_, obs, action, _, _, label) in enumerate(segment):
-            if config.kind == "acting":
-                a = label  # the expert's clean action (DART); the executed one is in ``action``
-            else:
-                a = action[_arm_slice(env.task.stabilizer_arm)][:3]
-            writer.add_step(_obs_subset(obs, cameras), a, reward=0.0, done=k == len(segment) - 1)
-        writer.end_episode({"seed": seed, "progress": progress})
-        written += 1
-    return written

@@ -1,4 +1,4 @@
-"""``buds eval``: N trials of one method on one task, in parallel processes, as one JSON-ready dict.
+"""``buds eval``: N trials of one method on one task, in parallel processes or on Ray, as one JSON-ready dict.
 
 Result (fractions in [0, 1]; ``std`` is the population standard deviation over trials, as the paper's ±)::
 
@@ -11,18 +11,21 @@ counts every label (zeros included). ``latency_ms`` summarises the decision late
 acting step, plus f^k when restabilizing; Monolithic: its policy per step); ``None`` values when nothing ran.
 Trial ``i`` uses seed ``EVAL_SEED_BASE + seed_offset + i`` (:mod:`buds.evaluation.seeds`).
 
+Trials are independent jobs of :mod:`buds.parallel`: in this process (``workers=1``), in worker processes that build
+the method and environment once, or as Ray tasks (``ray``); every backend gives the result of ``workers=1``.
 Anything that goes wrong inside a trial (a refused command, an exception) ends that trial as a recorded failure
 (``end_cause`` and ``reason`` in its summary), never the evaluation. A worker process that dies (killed, out of
-memory) ends the evaluation with an :class:`~buds.errors.EvaluationError` and no result, so no partial row is counted.
+memory, a lost Ray node) ends the evaluation with an :class:`~buds.errors.EvaluationError` and no result, so no
+partial row is counted.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
-import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,6 +35,7 @@ from buds.evaluation.failures import LABELS, attribute_failure
 from buds.evaluation.methods import METHODS, Method, load_method
 from buds.evaluation.seeds import eval_seeds
 from buds.evaluation.video import RolloutVideo
+from buds.parallel import WorkerDiedError, process_state, run_jobs
 from buds.provenance import versions
 from buds.runtime.direct import run_direct
 from buds.runtime.loop import EndCause, EpisodeLog, LoopState, StabilizeActLoop
@@ -52,6 +56,9 @@ class EvalConfig:
         start: start condition passed to the task as ``start=`` (Jacket Zip: clean, occluded); empty: default.
         trials: number of trials (the paper: 10).
         workers: parallel processes (1: in this process).
+        ray: a Ray cluster's address (``HOST:PORT``; ``local``: a Ray instance of this machine on 127.0.0.1) to
+            run the trials as Ray tasks instead (``workers`` is then ignored); empty: no Ray. Every node needs
+            ``buds`` and the ``models`` folder at the same path. Needs ``pip install buds[cluster]``.
         seed_offset: added to every evaluation seed.
         max_steps: step budget per trial; 0 = the task's ``max_steps``.
         width, height: camera image size of the environment.
@@ -68,6 +75,7 @@ class EvalConfig:
     start: str = ""
     trials: int = 10
     workers: int = 1
+    ray: str = ""
     seed_offset: int = 0
     max_steps: int = 0
     width: int = 160
@@ -167,31 +175,37 @@ class _Worker:
         self.method.restab_threshold = config.restab_threshold
         self.env = BudsEnv(task, cameras=self.method.cameras(), width=config.width, height=config.height)
 
-    def trial(self, seed: int, video: str = "") -> TrialResult:
-        writer = RolloutVideo(video, self.env, self.config.video_camera) if video else None
-        result = run_trial(self.env, self.method, seed, self.config.max_steps, writer)
-        if writer is not None:
-            writer.close()
-        result.log = None  # not sent across processes
-        return result
+    def trial(self, seed: int, video: bool = False) -> tuple[TrialResult, bytes | None]:
+        """One trial; with ``video``, the mp4 of it as bytes (written where the caller is, not on a Ray node)."""
+        if not video:
+            result = run_trial(self.env, self.method, seed, self.config.max_steps)
+            result.log = None  # not sent across processes
+            return result, None
+        with tempfile.TemporaryDirectory(prefix="buds-video-") as tmp:
+            writer = RolloutVideo(Path(tmp) / "trial.mp4", self.env, self.config.video_camera)
+            result = run_trial(self.env, self.method, seed, self.config.max_steps, writer)
+            path = writer.close()
+            data = path.read_bytes() if path is not None else None
+        result.log = None
+        return result, data
 
     def close(self) -> None:
         self.env.close()
 
 
-_WORKER: _Worker | None = None
-
-
-def _init_worker(config: EvalConfig) -> None:
-    global _WORKER
+def _build_worker(config: EvalConfig) -> _Worker:
     import torch
 
+    # One thread: small per-step models run no faster on more, and OpenMP's spinning threads slow to a crawl when
+    # anything else shares the cores (run() restores this process's setting).
     torch.set_num_threads(1)
-    _WORKER = _Worker(config)
+    return _Worker(config)
 
 
-def _run_in_worker(job: tuple[int, str]) -> TrialResult:
-    return _WORKER.trial(*job)
+def _trial_job(config: EvalConfig, job: tuple[int, bool]) -> tuple[TrialResult, bytes | None]:
+    """Job of the engine: ``(seed, video)`` -> the trial's result (and its video)."""
+    worker = process_state(("eval", config), functools.partial(_build_worker, config))
+    return worker.trial(*job)
 
 
 def summarize(config: EvalConfig, results: list[TrialResult]) -> dict[str, Any]:
@@ -226,35 +240,37 @@ def run(config: EvalConfig) -> dict[str, Any]:
 
     Raises:
         UnknownNameError, ConfigError, CheckpointError: bad task, method, settings or models folder.
+        EvaluationError: a worker process died before its trial finished (no result).
     """
-    seeds = eval_seeds(config.trials, config.seed_offset)
-    jobs = [(s, config.video if i == 0 else "") for i, s in enumerate(seeds)]
-    if config.workers == 1:
-        import torch
+    import torch
 
-        # One thread, as in the worker processes: small per-step models run no faster on more, and OpenMP's
-        # spinning threads slow to a crawl when anything else shares the cores.
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        worker = _Worker(config)
-        try:
-            results = [worker.trial(*job) for job in jobs]
-        finally:
-            worker.close()
-            torch.set_num_threads(threads)
-    else:
-        config.make_task()  # fail fast on a bad task / variant before starting processes
+    seeds = eval_seeds(config.trials, config.seed_offset)
+    jobs = [(s, bool(config.video) and i == 0) for i, s in enumerate(seeds)]
+    if config.workers > 1 or config.ray:
+        # Fail fast on a bad task, variant or models folder, before starting processes or Ray tasks.
         load_method(config.method, config.models, config.make_task())
-        ctx = mp.get_context("spawn")
-        # Unlike multiprocessing.Pool, which waits forever for the trial of a killed worker, the executor raises.
-        try:
-            with ProcessPoolExecutor(
-                min(config.workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(config,)
-            ) as pool:
-                results = list(pool.map(_run_in_worker, jobs))
-        except BrokenProcessPool as exc:
-            raise EvaluationError(
-                f"{config.task} / {config.method}: an evaluation worker process died (killed, or out of memory) "
-                "before its trials finished; no result was written, rerun the evaluation"
-            ) from exc
+    threads = torch.get_num_threads()
+    try:
+        # A killed worker is not rerun: the evaluation stops with no result (see the module docstring).
+        outcomes = run_jobs(
+            functools.partial(_trial_job, config),
+            jobs,
+            workers=min(config.workers, len(jobs)),
+            ray_address=config.ray,
+            retries=0,
+        )
+    except WorkerDiedError as exc:
+        raise EvaluationError(
+            f"{config.task} / {config.method}: an evaluation worker process died (killed, or out of memory) "
+            f"before its trials finished ({exc}); no result was written, rerun the evaluation"
+        ) from exc
+    finally:
+        torch.set_num_threads(threads)
+    results = [result for result, _ in outcomes]
+    video = outcomes[0][1]
+    if config.video and video is not None:
+        from buds.data.atomic import atomic_write
+
+        Path(config.video).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(config.video, lambda tmp: tmp.write_bytes(video))
     return summarize(config, results)
