@@ -13,6 +13,11 @@ $(BIN)/buds: pyproject.toml constraints.txt
 	$(BIN)/pip install -q -c constraints.txt -e ".[dev]"
 	touch $(BIN)/buds
 
+# The tests also need the cluster extra (Ray): tests/parallel starts a Ray cluster on this machine.
+$(VENV)/.cluster: $(BIN)/buds
+	$(BIN)/pip install -q -c constraints.txt -e ".[dev,cluster]"
+	touch $@
+
 .PHONY: install demo test lint lock
 install: $(BIN)/buds
 
@@ -25,7 +30,7 @@ lock: install
 demo: install
 	$(BIN)/buds reproduce --task marker_cap --preset quick --out runs/reproduce
 
-test: install
+test: install $(VENV)/.cluster
 	$(BIN)/pytest -q
 
 lint: install

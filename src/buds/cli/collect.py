@@ -41,8 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--ray",
         default="",
         metavar="ADDRESS",
-        help="run the episodes as Ray tasks on the cluster at ADDRESS (HOST:PORT, or 'local' for a Ray instance of "
-        "this machine on 127.0.0.1); needs pip install 'buds[cluster]'; --workers is then ignored",
+        help="run the episodes as Ray tasks on the cluster at ADDRESS (HOST:PORT of a running "
+        "cluster, see docs/cluster.md); needs pip install 'buds[cluster]'; --workers is then ignored",
     )
 
 

@@ -26,8 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--ray",
         default="",
         metavar="ADDRESS",
-        help="run the trials as Ray tasks on the cluster at ADDRESS (HOST:PORT, or 'local' for a Ray instance of "
-        "this machine on 127.0.0.1); every node needs --models at the same path; needs pip install 'buds[cluster]'",
+        help="run the trials as Ray tasks on the cluster at ADDRESS (HOST:PORT of a running "
+        "cluster, see docs/cluster.md); every node needs --models at the same path; needs pip install 'buds[cluster]'",
     )
     p.add_argument("--seed-offset", type=nonnegative, default=0, help="added to the evaluation seeds (100000 + i)")
     p.add_argument("--max-steps", type=nonnegative, default=0, help="step budget per trial (0: the task's)")

@@ -53,7 +53,7 @@ class CollectConfig:
             expert's clean action recorded as the label (DART), so ``acting`` demos show corrections.
         min_progress: episodes below this progress give no demos.
         workers: processes running episodes on this machine (1: this process).
-        ray: a Ray cluster's address (``HOST:PORT``; ``local``: a Ray instance of this machine on 127.0.0.1) to
+        ray: a Ray cluster's address (``HOST:PORT`` of a running cluster, :mod:`buds.parallel.ray_tasks`) to
             run the episodes as Ray tasks instead; empty: no Ray. Needs ``pip install buds[cluster]``.
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent

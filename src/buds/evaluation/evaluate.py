@@ -56,7 +56,7 @@ class EvalConfig:
         start: start condition passed to the task as ``start=`` (Jacket Zip: clean, occluded); empty: default.
         trials: number of trials (the paper: 10).
         workers: parallel processes (1: in this process).
-        ray: a Ray cluster's address (``HOST:PORT``; ``local``: a Ray instance of this machine on 127.0.0.1) to
+        ray: a Ray cluster's address (``HOST:PORT`` of a running cluster, :mod:`buds.parallel.ray_tasks`) to
             run the trials as Ray tasks instead (``workers`` is then ignored); empty: no Ray. Every node needs
             ``buds`` and the ``models`` folder at the same path. Needs ``pip install buds[cluster]``.
         seed_offset: added to every evaluation seed.

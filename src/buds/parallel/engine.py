@@ -47,8 +47,8 @@ def imap_jobs(
             result yielded, so a caller that stops early (``break``) has run only a few jobs more than it used.
             The jobs still running when the iterator is closed are stopped.
         workers: processes on this machine (1: this process); ignored with ``ray_address``.
-        ray_address: a running Ray cluster (``HOST:PORT``, ``auto``), or ``local`` for a Ray instance of this
-            machine bound to 127.0.0.1; empty: no Ray.
+        ray_address: a running Ray cluster (``HOST:PORT``; ``auto``: the one started on this machine), which is
+            connected to, never started; empty: no Ray.
         retries: reruns of a job whose worker died (0: the first death raises :class:`WorkerDiedError`).
         gpus_per_job: GPUs Ray reserves for each job (training); the local backends ignore it.
         lookahead: jobs started ahead of the next result (default: twice the parallel workers).

@@ -1,9 +1,12 @@
 """The engine's Ray backend: every job one Ray task (one CPU, ``gpus_per_job`` GPUs) on a running cluster.
 
-``buds`` connects to a cluster; it never starts one at an address. The cluster is started by its owner with
-``ray start --head --node-ip-address <private ip>`` (and ``ray start --address <head>:6379`` on each other node),
-on a private network: Ray's dashboard and job API have no authentication (CVE-2023-48022). The one exception,
-``local``, starts a Ray instance of this machine for this process only, bound to 127.0.0.1 and without the dashboard.
+``buds`` only connects to a cluster; it never starts a Ray head (``ray.init`` is always given an address, so it
+cannot fall back to starting one). The cluster is started by its owner with ``ray start --head --node-ip-address
+<private ip>`` (and ``ray start --address <head>:6379`` on each other node), on a private network: Ray's
+dashboard and job API had no authentication (CVE-2023-48022, exploited in the wild), and Ray's servers listen on
+every interface of a node whatever ``--node-ip-address`` says (Ray 2.61 turns 127.0.0.1 into the node's own
+address). Ray 2.61 refuses clients without the cluster's token (``ray get-auth-token``) unless started with
+``RAY_AUTH_MODE=disabled``; see ``docs/cluster.md``.
 
 What the workers need from this process travels with the job: the job function and its arguments (pickled), and
 the environment variables in :data:`FORWARDED_ENV` (a task module outside ``buds``, the renderer). Every node must
@@ -22,7 +25,6 @@ from buds.errors import ConfigError
 from buds.parallel.engine import died
 
 FORWARDED_ENV = ("BUDS_TASK_MODULES", "MUJOCO_GL", "PYOPENGL_PLATFORM")
-LOCAL = "local"
 INSTALL_HINT = "pip install 'buds[cluster]' (in a clone: pip install -e '.[cluster]')"
 
 
@@ -36,9 +38,7 @@ def import_ray():
 
 
 def connect(address: str):
-    """Connect this process to the Ray cluster at ``address`` (once; later calls reuse the connection).
-
-    ``local`` starts a Ray instance of this machine, bound to 127.0.0.1, that ends with this process.
+    """Connect this process to the running Ray cluster at ``address`` (once; later calls reuse the connection).
 
     Raises:
         ConfigError: Ray is not installed, or no cluster answers at ``address``.
@@ -50,15 +50,14 @@ def connect(address: str):
     options: dict[str, Any] = {"logging_level": logging.WARNING}
     if env:
         options["runtime_env"] = {"env_vars": env}
+    if address == "local":  # ray.init's word for "start a new instance here": buds never does that
+        raise ConfigError("--ray local: buds connects to a running Ray cluster only; pass its HOST:PORT (or auto)")
     try:
-        if address == LOCAL:
-            ray.init(address=LOCAL, include_dashboard=False, _node_ip_address="127.0.0.1", **options)
-        else:
-            ray.init(address=address, **options)
+        ray.init(address=address, **options)
     except (ConnectionError, TimeoutError, ValueError, RuntimeError, ray.exceptions.RayError) as exc:
         raise ConfigError(
             f"--ray {address}: cannot connect to a Ray cluster there ({type(exc).__name__}: {exc}); start one with "
-            "`ray start --head --node-ip-address <private ip>` and pass its HOST:PORT, or use --ray local"
+            "`ray start --head --node-ip-address <private ip>` (docs/cluster.md) and pass its HOST:PORT"
         ) from exc
     return ray
 
