@@ -23,15 +23,16 @@ def _collect_cli(out: Path, n: int, *extra: str) -> None:
 
 
 def test_two_workers_write_the_file_of_one(tmp_path):
-    """Marker Cap's acting episodes give up to three demos each: --n 4 stops inside the second episode, and the
-    episodes the second worker ran ahead are discarded."""
+    """Marker Cap's acting episodes give up to three demos each: the episodes the second worker ran past the last
+    one needed are discarded, and --n 2 stops inside an episode, whose demos the resume then redoes."""
     one, two, resumed = tmp_path / "one.hdf5", tmp_path / "two.hdf5", tmp_path / "resumed.hdf5"
-    _collect_cli(one, 4)
-    _collect_cli(two, 4, "--workers", "2")
+    _collect_cli(one, 3)
+    _collect_cli(two, 3, "--workers", "2")
     assert_same_dataset(one, two)
-    assert len(read_episodes(two)) == 4 and validate(two) == []
+    assert len(read_episodes(two)) == 3 and validate(two) == []
     _collect_cli(resumed, 2, "--workers", "2")
-    _collect_cli(resumed, 4, "--workers", "2", "--resume")
+    assert len(read_episodes(resumed)) == 2
+    _collect_cli(resumed, 3, "--workers", "2", "--resume")
     assert_same_dataset(one, resumed)
 
 

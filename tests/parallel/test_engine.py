@@ -110,3 +110,8 @@ def test_ray_without_ray_installed_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
     with pytest.raises(ConfigError, match=r"buds\[cluster\]"):
         run_jobs(square, [1], ray_address="127.0.0.1:6379")
+
+
+def test_buds_never_asks_ray_to_start_a_head():
+    with pytest.raises(ConfigError, match="local|cluster"):
+        run_jobs(square, [1], ray_address="local")
