@@ -8,7 +8,7 @@ from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
 from buds.sim.arms import SimArms
 from buds.sim.env import BudsEnv
-from buds.sim.tasks.jacket_zip import JACKETS, JacketZip
+from buds.sim.tasks.jacket_zip import JACKETS, PIN_INSET_M, JacketZip
 
 MAX_STEP_DISPLACEMENT_M = 0.08  # per control step: the arm's 0.05 m limit plus margin; a teleport is far more
 
@@ -72,6 +72,36 @@ def test_oracle_zips_to_the_collar(seed):
     result = _episode("oracle", seed)
     assert result.progress >= 0.95, result
     assert result.restabilizations >= 1
+
+
+@pytest.mark.slow
+def test_oracle_zips_under_the_fold():
+    """Issue 10: seed 0's fourth pin lands on the fold. The pads used to sweep it, crumple it and, lifting off,
+    fling it onto the tape, which buckled into the table: the zipper jammed at 71 %."""
+    result = _episode("oracle", 0, start="occluded")
+    assert result.progress >= 0.95, result
+
+
+def test_a_pin_on_the_fold_leaves_it_in_place():
+    """The closing pads pass over the fold as over the jacket (no sweep); the pin presses it, releasing leaves it."""
+    env = _env(start="occluded")
+    env.reset(seed=0)
+    task: JacketZip = env.task
+    roles = Roles(SimArms(env))
+    fold0 = env.data.xpos[task._flap_body].copy()
+    s_fold = task._track_coords(env, fold0.mean(0)[None])[0][0]
+    assert roles.hold(task._inset_point(env, task._track, float(s_fold), PIN_INSET_M)).success
+    assert any(b.startswith("jzflap_") for b in env.grasp.held[task.stabilizer_arm])
+    moved = [np.linalg.norm(env.data.xpos[task._flap_body][:, :2] - fold0[:, :2], axis=1).max()]
+    lifted = [env.data.xpos[task._flap_body][:, 2].max()]
+    roles.release()
+    moved.append(np.linalg.norm(env.data.xpos[task._flap_body][:, :2] - fold0[:, :2], axis=1).max())
+    lifted.append(env.data.xpos[task._flap_body][:, 2].max())
+    tape_z = env.data.xpos[task._track][:, 2]
+    env.close()
+    assert max(moved) < 0.005, moved  # before the fix: 45 mm held, 53 cm after the release
+    assert max(lifted) < 0.015, lifted
+    assert tape_z.min() > 0.0 and tape_z.max() < 0.006, tape_z
 
 
 @pytest.mark.slow

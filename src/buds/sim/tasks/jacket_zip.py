@@ -21,7 +21,7 @@ behind it the tape stretches and jams, so the hold must be moved up as the slide
 
 The stabilizer pins by pressing: when its gripper has closed with the pads within a few mm above the cloth, the
 cloth vertices within 2.5 cm of its TCP are welded to the gripper (the pads' closing sweep is kept off the
-cloth, which a coarse grid would buckle under). Oracles: the point to pin is 3.5 cm below the slider along the
+cloth, which a coarse grid would buckle under: the jacket lies below the pads, the fold does not collide with them). Oracles: the point to pin is 3.5 cm below the slider along the
 tape and 1.2 cm inside the cloth; restabilizing is needed once the pin lies more than ``restab_m`` behind the
 slider along the tape; the poor point is the far edge of the jacket at the same height.
 
@@ -49,7 +49,7 @@ import numpy as np
 from buds.sim.oracle import Oracle
 from buds.sim.scripted import ActorExpert
 from buds.sim.task import Task, register_task
-from buds.sim.workcell import TaskXml
+from buds.sim.workcell import TABLE_X, TABLE_Y, TaskXml
 from buds.taskspec import PaperFigures
 
 if TYPE_CHECKING:
@@ -187,12 +187,23 @@ class JacketZip(Task):
         flap = ""
         if self.start == "occluded":
             # A loose fold of the same cloth lying over part of the zipper (hides it; the slider runs under it).
+            # It rests on the jacket and on a floor of its own, an invisible copy of the table top, and not on the
+            # table itself: the fold must not collide with the gripper pads (which share the table's collision
+            # bits), as flex contacts ignore <exclude>. The fold lies higher than the jacket, so a pin's closing
+            # pads swept it: they crumpled it and, lifting off, flung it onto the tape, which buckled into the
+            # table and jammed the zipper (issue 10).
+            (x0, x1), (y0, y1) = TABLE_X, TABLE_Y
             flap = (
+                f'<geom name="jz_fold_floor" type="box" size="{(x1 - x0) / 2} {(y1 - y0) / 2} 0.02" '
+                f'pos="{(x0 + x1) / 2} {(y0 + y1) / 2} -0.02" class="object" friction="0.6 0.005 0.0001" '
+                'contype="0" conaffinity="8" group="5" rgba="0 0 0 0"/>'
+            )
+            flap += (
                 f'<flexcomp name="jzflap" type="grid" count="3 3 1" spacing="0.035 0.04 0.01" pos="0.1 0.6 0.012" '
                 f'dim="2" mass="0.03" radius="0.003" rgba="{_fmt(0.8 * np.asarray(spec.rgba))} 1" dof="full">'
                 f'<edge equality="true" solref="{spec.edge_solref} 1"/>'
                 f'<contact condim="3" solref="0.004 1" solimp="0.95 0.99 0.001" friction="{spec.friction} 0.005 '
-                '0.0001" selfcollide="none" contype="8" conaffinity="5"/>'
+                '0.0001" selfcollide="none" contype="8" conaffinity="4"/>'
                 "</flexcomp>"
             )
         graspable = tuple(f"jacket_{i}" for i in range(NX * NY)) + ("jz_slider",)
