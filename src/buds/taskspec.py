@@ -53,6 +53,10 @@ class TaskSpec:
         paper: the paper's figures for the task (:class:`PaperFigures`), ``None`` for a task not in the paper.
         policy_cameras: cameras of the acting policy and the restabilizing classifier (the paper's camera table).
         keypoint_camera: camera of the stabilizing and grasp keypoint models (overhead in the paper).
+        keypoint_min_width: the keypoint camera's images are at least this wide (px): it renders at the smallest
+            whole multiple of the policy image size that reaches it (0: the policy size). A point model is only as
+            precise as its camera's pixel: at 160×120 the overhead camera sees 7.6 mm per pixel, about half a
+            marker's width; the paper's 640×480 camera saw 1.9 mm. See :meth:`keypoint_image_scale`.
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
@@ -70,6 +74,7 @@ class TaskSpec:
     paper: ClassVar[PaperFigures | None] = None
     policy_cameras: ClassVar[tuple[str, ...]] = ("overhead", "side")
     keypoint_camera: ClassVar[str] = "overhead"
+    keypoint_min_width: ClassVar[int] = 0
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"
     actor_arm: ClassVar[str] = "right"
@@ -121,6 +126,11 @@ class TaskSpec:
         if rot[2, 2] < -0.9:
             point[2] = max(point[2], MIN_TOPDOWN_GRASP_Z_M)
         return point
+
+    @classmethod
+    def keypoint_image_scale(cls, width: int) -> int:
+        """The whole factor by which the keypoint camera's images exceed the policy image ``width``."""
+        return max(1, -(-int(cls.keypoint_min_width) // int(width)))
 
     @property
     def restabilizations(self) -> int:

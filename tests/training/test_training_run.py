@@ -210,3 +210,51 @@ def test_cli_train(files, tmp_path):
     assert main(args) == 0
     assert (tmp_path / "model.safetensors").exists()
     assert main(["train", "restab", "--data", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path)]) == 2
+
+
+def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to_fine(files, tmp_path):
+    from buds.models.heatmap import RefinedPointNet
+    from buds.policy.learned import load_point_model
+
+    # Stored at twice the coarse input's width: the fine model sees the stored pixels.
+    large = {**files, "keypoint": write_keypoint_set(tmp_path / "kp_large.hdf5", n=8, size=(128, 96))}
+    out = tmp_path / "run"
+    result = run(_config("keypoint", large, out, epochs=1, refine_crop=32, refine_jitter_px=4.0))
+    assert (out / "refine" / "model.safetensors").exists() and (out / "refine" / "metrics.json").exists()
+    fine, fine_config = load_model(out / "refine")
+    assert fine.config.image_size == (32, 32) and fine.config.sigma_px == 2.0 and fine_config.refine_crop == 0
+    assert {"median_px_error", "coarse_median_px_error"} <= set(result.metrics)
+    point = load_point_model(out, "overhead")
+    assert isinstance(point.net, RefinedPointNet)
+    image = np.zeros((96, 128, 3), np.uint8)
+    uv = point.predict({"overhead_rgb": image}).px
+    assert uv.shape == (2,) and np.isfinite(uv).all()
+    # At the stored size the coarse model already sees every pixel: no fine model.
+    run(_config("keypoint", files, tmp_path / "plain", epochs=1, refine_crop=32))
+    assert not (tmp_path / "plain" / "refine").exists()
+
+
+def test_coarse_to_fine_adds_the_fine_peak_to_the_crop_origin_and_crops_repeat_the_edge():
+    from types import SimpleNamespace
+
+    from buds.models.heatmap import RefinedPointNet, crop_images, crop_origins
+
+    class Fixed:
+        def __init__(self, uv, size=(8, 8)):
+            self.uv, self.config = np.asarray(uv, np.float32), SimpleNamespace(image_size=size)
+            self.seen = None
+
+        def predict(self, images):
+            self.seen = images
+            return np.repeat(self.uv[None], len(images), 0)
+
+    coarse, fine = Fixed([2.2, 30.0]), Fixed([1.5, 6.25])
+    images = np.arange(40 * 50 * 3, dtype=np.uint32).reshape(1, 40, 50, 3).astype(np.uint8)
+    uv = RefinedPointNet(coarse, fine).predict(images)
+    origin = crop_origins(np.array([[2.2, 30.0]]), 8)[0]
+    assert origin.tolist() == [-2, 26]
+    assert np.allclose(uv[0], origin + [1.5, 6.25])
+    assert fine.seen.shape == (1, 8, 8, 3)
+    crop = crop_images(images, [origin], 8)[0]
+    assert (crop[:, 0] == images[0, 26:34, 0]).all() and (crop[:, 2] == images[0, 26:34, 0]).all()  # edge repeated
+    assert (crop[:, 5] == images[0, 26:34, 3]).all()

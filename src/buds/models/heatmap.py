@@ -34,16 +34,19 @@ class HeatmapConfig:
     depth: int = 34
     image_size: tuple[int, int] = (640, 480)
     decoder_channels: tuple[int, int, int, int] = (256, 128, 64, 32)
+    sigma: float = 0.0  # target Gaussian sigma (px of the model input); 0: the paper's 8 px at 640 px width
 
     def __post_init__(self):
         if self.depth not in (18, 34):
             raise ConfigError(f"HeatmapConfig.depth={self.depth}; allowed: 18 or 34")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"HeatmapConfig.image_size={self.image_size}; need (W, H) with both >= 32")
+        if self.sigma < 0:
+            raise ConfigError(f"HeatmapConfig.sigma={self.sigma}; need >= 0 (0: the paper's rule)")
 
     @property
     def sigma_px(self) -> float:
-        return heatmap_sigma(self.image_size[0])
+        return float(self.sigma) if self.sigma > 0 else heatmap_sigma(self.image_size[0])
 
 
 class UpBlock(nn.Module):
@@ -157,3 +160,42 @@ def heatmap_peak(logits: torch.Tensor) -> torch.Tensor:
     # the arg-max of garbage (a finite corner pixel).
     broken = ~torch.isfinite(logits.flatten(1)).all(1)
     return torch.where(broken[:, None], torch.full_like(uv, float("nan")), uv)
+
+
+def crop_origins(centers: np.ndarray, size: int) -> np.ndarray:
+    """Top-left pixel (N, 2) int of the ``size``×``size`` crops centred on ``centers`` (N, 2) (u, v)."""
+    return np.floor(np.asarray(centers, dtype=float) - size / 2 + 0.5).astype(int)
+
+
+def crop_images(images: np.ndarray, origins: np.ndarray, size: int) -> np.ndarray:
+    """``size``×``size`` crops (N, size, size, C) of images (N, H, W, C) at ``origins`` (N, 2) (u, v); pixels
+    outside an image repeat its edge."""
+    n, h, w = images.shape[:3]
+    out = np.empty((n, size, size, *images.shape[3:]), dtype=images.dtype)
+    for i, (u0, v0) in enumerate(np.asarray(origins, dtype=int)):
+        cols = np.clip(np.arange(u0, u0 + size), 0, w - 1)
+        rows = np.clip(np.arange(v0, v0 + size), 0, h - 1)
+        out[i] = images[i][rows[:, None], cols[None, :]]
+    return out
+
+
+class RefinedPointNet:
+    """Coarse to fine: ``coarse`` finds the point on the whole image (downscaled to its input), ``fine`` looks
+    again at a crop of the full-resolution image centred there (its input size: the crop, no rescaling) and
+    places the point to the image's own pixel. A point model is only as precise as the pixels it sees; this
+    sees the stored pixels where it matters at a fraction of the cost of a full-resolution network."""
+
+    def __init__(self, coarse: KeypointHeatmapNet, fine: KeypointHeatmapNet):
+        if fine.config.image_size[0] != fine.config.image_size[1]:
+            raise ConfigError(f"the fine model's input must be square (a crop), not {fine.config.image_size}")
+        self.coarse, self.fine = coarse, fine
+        self.crop = int(fine.config.image_size[0])
+
+    def predict(self, images: np.ndarray) -> np.ndarray:
+        images = np.asarray(images)
+        single = images.ndim == 3
+        images = images[None] if single else images
+        uv = self.coarse.predict(images)
+        origins = crop_origins(uv, self.crop)
+        uv = self.fine.predict(crop_images(images, origins, self.crop)) + origins
+        return uv[0] if single else uv

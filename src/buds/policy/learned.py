@@ -10,13 +10,14 @@ wrapper the policy registry names for the checkpoint's ``policy``.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 
 from buds import keys
 from buds.errors import CheckpointError
 from buds.models.classifier import RestabClassifier
-from buds.models.heatmap import KeypointHeatmapNet
+from buds.models.heatmap import KeypointHeatmapNet, RefinedPointNet
 from buds.policy.base import KeypointPrediction, PolicyWrapper
 from buds.policy.bc_rnn import BCRNNPolicy
 
@@ -24,7 +25,7 @@ from buds.policy.bc_rnn import BCRNNPolicy
 class HeatmapPointModel:
     """f^k or f^g: the heatmap peak of ``camera``'s RGB image, in that image's pixels."""
 
-    def __init__(self, net: KeypointHeatmapNet, camera: str):
+    def __init__(self, net: KeypointHeatmapNet | RefinedPointNet, camera: str):
         self.net, self.camera = net, camera
 
     def predict(self, obs: dict[str, np.ndarray]) -> KeypointPrediction:
@@ -60,8 +61,15 @@ def load_checkpoint(path: str | os.PathLike, expected_class: type):
 
 
 def load_point_model(path: str | os.PathLike, camera: str) -> HeatmapPointModel:
-    """f^k / f^g from a ``keypoint`` or ``grasp`` run folder."""
-    return HeatmapPointModel(load_checkpoint(path, KeypointHeatmapNet), camera)
+    """f^k / f^g from a ``keypoint`` or ``grasp`` run folder; coarse to fine when it holds a ``refine/`` model
+    (:class:`~buds.models.heatmap.RefinedPointNet`)."""
+    from buds.training.keypoint import REFINE_FOLDER
+
+    net = load_checkpoint(path, KeypointHeatmapNet)
+    fine = Path(path) / REFINE_FOLDER
+    if (fine / "config.json").exists():
+        net = RefinedPointNet(net, load_checkpoint(fine, KeypointHeatmapNet))
+    return HeatmapPointModel(net, camera)
 
 
 def load_restab(path: str | os.PathLike) -> ClassifierRestab:

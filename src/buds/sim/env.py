@@ -105,6 +105,13 @@ class BudsEnv(gym.Env):
         self.task.bind(self.model)
         # Every camera can be rendered on demand (render_camera); observations render only ``cameras``.
         self.renderer = CameraRenderer(self.model, self.width, self.height, CAMERAS)
+        # The keypoint camera may render larger (Task.keypoint_min_width): its own renderer at that size.
+        self.keypoint_scale = self.task.keypoint_image_scale(self.width)
+        self._renderers = {}
+        if self.keypoint_scale > 1:
+            s = self.keypoint_scale
+            w, h = check_image_size(s * self.width, s * self.height)
+            self._renderers[self.task.keypoint_camera] = CameraRenderer(self.model, w, h, (self.task.keypoint_camera,))
         for name in cameras:
             if name not in CAMERAS:
                 raise UnknownNameError("camera", name, CAMERAS)
@@ -128,9 +135,10 @@ class BudsEnv(gym.Env):
         self.action_space = gym.spaces.Box(-np.tile(_ACTION_HIGH, 2), np.tile(_ACTION_HIGH, 2), dtype=np.float32)
         spaces: dict[str, gym.Space] = {}
         for cam in self.cameras:
-            spaces[f"{cam}_{RGB}"] = gym.spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8)
+            r = self._renderer(cam)
+            spaces[f"{cam}_{RGB}"] = gym.spaces.Box(0, 255, (r.height, r.width, 3), dtype=np.uint8)
             if self.use_depth:
-                spaces[f"{cam}_{DEPTH}"] = gym.spaces.Box(0.0, MAX_DEPTH_M, (self.height, self.width), np.float32)
+                spaces[f"{cam}_{DEPTH}"] = gym.spaces.Box(0.0, MAX_DEPTH_M, (r.height, r.width), np.float32)
         spaces[PROPRIO] = gym.spaces.Box(-7.0, 7.0, (14,), dtype=np.float32)
         spaces[EE_POSE] = gym.spaces.Box(-2.0, 2.0, (14,), dtype=np.float32)
         spaces[TCP_OFFSET] = gym.spaces.Box(-4.0, 4.0, (3,), dtype=np.float32)
@@ -188,6 +196,8 @@ class BudsEnv(gym.Env):
     def close(self) -> None:
         if not self._closed:
             self.renderer.close()
+            for r in self._renderers.values():
+                r.close()
             self._closed = True
 
     # --- control used by tasks, roles and tests ------------------------------------------------------------
@@ -222,12 +232,15 @@ class BudsEnv(gym.Env):
         """Calibration (``K``, ``T_world_cam``, ``width``, ``height``) of a camera at the current state."""
         if name not in self.renderer.cameras:
             raise UnknownNameError("camera", name, self.renderer.cameras)
-        return self.renderer.info(self.data, name)
+        return self._renderer(name).info(self.data, name)
+
+    def _renderer(self, name: str) -> CameraRenderer:
+        return self._renderers.get(name, self.renderer)
 
     def render_camera(self, name: str, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) and, if asked, depth (H, W) of one camera now."""
         self.camera(name)  # validates the name
-        return self.renderer.render(self.data, name, depth)
+        return self._renderer(name).render(self.data, name, depth)
 
     # --- internals -----------------------------------------------------------------------------------------
     def _validate_action(self, action) -> np.ndarray:
@@ -283,7 +296,7 @@ class BudsEnv(gym.Env):
     def _observation(self) -> dict[str, np.ndarray]:
         obs: dict[str, np.ndarray] = {}
         for cam in self.cameras:
-            rgb, depth = self.renderer.render(self.data, cam, self.use_depth)
+            rgb, depth = self._renderer(cam).render(self.data, cam, self.use_depth)
             obs[f"{cam}_{RGB}"] = rgb
             if depth is not None:
                 obs[f"{cam}_{DEPTH}"] = depth

@@ -101,7 +101,28 @@ class ImageTrainConfig(TrainConfig):
 
 @dataclass(frozen=True)
 class KeypointTrainConfig(ImageTrainConfig):
-    """Keypoint heatmap model f^k (kind ``keypoint``) or grasp model f^g (kind ``grasp``)."""
+    """Keypoint heatmap model f^k (kind ``keypoint``) or grasp model f^g (kind ``grasp``).
+
+    ``refine_crop`` > 0 adds a fine model (:class:`~buds.models.heatmap.RefinedPointNet`) where the stored images
+    are at least twice as wide as ``image_size`` (:func:`buds.training.keypoint.refines`): a second heatmap
+    network on ``refine_crop``×``refine_crop`` crops of the stored full-resolution images, centred on the true
+    point moved by up to ``refine_jitter_px`` stored pixels (the coarse model's error), with target sigma
+    ``refine_sigma`` px. It trains first, into ``out/refine/``, for ``refine_epochs`` (0: ``epochs``).
+    """
+
+    refine_crop: int = 0
+    refine_jitter_px: float = 8.0
+    refine_sigma: float = 2.0
+    refine_epochs: int = 0
+
+    def __post_init__(self):
+        super().__post_init__()
+        name = type(self).__name__
+        if self.refine_crop and self.refine_crop < 32:
+            raise ConfigError(f"{name}.refine_crop={self.refine_crop}; 0 (no fine model) or >= 32 px")
+        check_range(name, "refine_jitter_px", self.refine_jitter_px, 0.0)
+        check_range(name, "refine_sigma", self.refine_sigma, 0.1)
+        check_range(name, "refine_epochs", self.refine_epochs, 0)
 
 
 @dataclass(frozen=True)
@@ -219,9 +240,10 @@ _BC_QUICK = {**POLICY_PRESETS["quick"], "seq_len": 10, "rnn_hidden": 256, "rnn_l
 
 PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
-    ("keypoint", "quick"): {**_IMAGE_QUICK, "augment_factor": 10},
+    # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap).
+    ("keypoint", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
-    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10},
+    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,

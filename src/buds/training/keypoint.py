@@ -3,16 +3,30 @@
 Validation (split by episode) reports ``median_px_error`` (in the stored images' pixels),
 ``median_world_error_m`` (predicted pixel deprojected with the stored depth, K and T_world_cam, compared with
 ``point_world``) and ``in_region_rate`` (share of predictions inside the stored valid ``region``).
+
+With ``refine_crop`` (:class:`~buds.training.config.KeypointTrainConfig`) a fine model on full-resolution crops
+trains first, into ``out/refine/``; the main run's validation metrics are then those of coarse + fine
+(:class:`~buds.models.heatmap.RefinedPointNet`), and ``coarse_`` metrics are the coarse model's alone.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from buds.data.keypoints import KeypointSet, read_keypoint_set
 from buds.data.split import valid_episodes
-from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet, heatmap_peak
+from buds.models.heatmap import (
+    HeatmapConfig,
+    KeypointHeatmapNet,
+    RefinedPointNet,
+    crop_images,
+    crop_origins,
+    heatmap_peak,
+)
 from buds.training.augment import augment
 from buds.training.config import KeypointTrainConfig
 from buds.training.datasets import KeypointSamples, Repeat
@@ -56,10 +70,55 @@ def split(ks: KeypointSet, valid_fraction: float) -> tuple[np.ndarray, np.ndarra
     return np.flatnonzero(~is_valid), np.flatnonzero(is_valid)
 
 
+REFINE_FOLDER = "refine"
+REFINE_MIN_RATIO = 2  # a fine model only where the stored images are this many times wider than the coarse input
+
+
+def refines(config: KeypointTrainConfig, stored_size: tuple[int, int]) -> bool:
+    """Whether a run trains a fine model: ``refine_crop`` is set and the stored images carry detail the coarse
+    input loses (at least :data:`REFINE_MIN_RATIO` times its width; a task's ``keypoint_min_width``)."""
+    return bool(config.refine_crop) and stored_size[0] >= REFINE_MIN_RATIO * config.image_size[0]
+
+
+def _train_fine(config: KeypointTrainConfig, ks: KeypointSet, train_idx: np.ndarray) -> KeypointHeatmapNet:
+    """The fine model of a coarse-to-fine point model: a heatmap network on jittered full-resolution crops."""
+    crop = int(config.refine_crop)
+    arch = HeatmapConfig(depth=config.depth, image_size=(crop, crop), sigma=config.refine_sigma)
+    fine_config = dataclasses.replace(
+        config,
+        out=str(Path(config.out) / REFINE_FOLDER),
+        image_size=(crop, crop),
+        epochs=config.refine_epochs or config.epochs,
+        refine_crop=0,
+    )
+    model = seeded_init(config.seed + 1, lambda: KeypointHeatmapNet(arch))
+    images, keypoints = ks.images[train_idx], ks.keypoints[train_idx]
+    index = torch.arange(len(train_idx))
+    base = [{"index": i} for i in index]
+    train_set = Repeat(base, max(1, config.augment_factor) * len(base))
+
+    def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
+        i = batch["index"].numpy()
+        jitter = (torch.rand((len(i), 2), generator=g, device=g.device).cpu().numpy() * 2 - 1) * config.refine_jitter_px
+        origins = crop_origins(keypoints[i] + jitter, crop)
+        crops = torch.as_tensor(crop_images(images[i], origins, crop)).permute(0, 3, 1, 2).to(device).float()
+        kp = torch.as_tensor(keypoints[i] - origins, dtype=torch.float32, device=device)
+        if config.augment_factor:
+            crops, kp = augment(crops, kp, g)
+        return {"image": crops, "keypoint": kp}
+
+    def objective(m: KeypointHeatmapNet, batch: dict) -> torch.Tensor:
+        return m.loss(batch["image"], batch["keypoint"])
+
+    fit(model, train_set, objective, lambda m: {}, fine_config, prepare)
+    return model.eval()
+
+
 def run(config: KeypointTrainConfig) -> TrainResult:
     """Train on the keypoint set ``config.data``; write the run folder ``config.out``; return the result."""
     ks = read_keypoint_set(config.data)
     train_idx, valid_idx = split(ks, config.valid_fraction)
+    fine = _train_fine(config, ks, train_idx) if refines(config, ks.image_size) else None
     arch = HeatmapConfig(depth=config.depth, image_size=tuple(config.image_size))
     model = seeded_init(config.seed, lambda: KeypointHeatmapNet(arch))
     if config.pretrained:
@@ -90,6 +149,11 @@ def run(config: KeypointTrainConfig) -> TrainResult:
             losses.append(m.loss(images, kp).item() * len(images))
             preds.append(heatmap_peak(m(images)).cpu().numpy())
         pred_uv = np.concatenate(preds) * scale
-        return {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx)}
+        metrics = {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx)}
+        if fine is not None:
+            coarse = {f"coarse_{k}": v for k, v in metrics.items() if k != "valid_loss"}
+            refined = RefinedPointNet(m, fine.to(device)).predict(ks.images[valid_idx])  # m: in eval mode here
+            metrics = {**metrics, **keypoint_metrics(refined, ks, valid_idx), **coarse}
+        return metrics
 
     return fit(model, train_set, objective, evaluate, config, prepare)

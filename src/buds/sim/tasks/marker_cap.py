@@ -133,6 +133,7 @@ class MarkerCap(Task):
         table2=((60.0, 14), (53.3, 39), (56.7, 39), (17, 1, 0, 0)),
     )
     policy_cameras = ("overhead", "wrist")
+    keypoint_min_width = 320  # 3.8 mm per overhead pixel: a marker is 14 mm wide
     variants = ("train", "easy", "hard")
     max_steps = 420
     demo_noise = 0.3  # of the phase speed: 1.8 mm per step approaching, 0.36 mm pushing
