@@ -258,3 +258,23 @@ def test_coarse_to_fine_adds_the_fine_peak_to_the_crop_origin_and_crops_repeat_t
     crop = crop_images(images, [origin], 8)[0]
     assert (crop[:, 0] == images[0, 26:34, 0]).all() and (crop[:, 2] == images[0, 26:34, 0]).all()  # edge repeated
     assert (crop[:, 5] == images[0, 26:34, 3]).all()
+
+
+def test_weights_written_before_a_config_field_existed_still_load_and_an_edited_architecture_does_not():
+    """The architecture stored in the weights' header lacks a field added later (``HeatmapConfig.sigma``): it
+    loads while the field holds its default; any other difference is refused."""
+    import dataclasses as dc
+
+    from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet
+    from buds.training.checkpoint import _same_arch
+
+    def stored(config):
+        d = dc.asdict(config)
+        d.pop("sigma")
+        return json.dumps(d, sort_keys=True)
+
+    old = stored(HeatmapConfig(depth=18, image_size=(64, 48)))
+    assert _same_arch(old, KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48))))
+    assert not _same_arch(old, KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48), sigma=2.0)))
+    assert not _same_arch(old, KeypointHeatmapNet(HeatmapConfig(depth=34, image_size=(64, 48))))
+    assert not _same_arch("not json", KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48))))

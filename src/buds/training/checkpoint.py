@@ -67,6 +67,21 @@ def _arch_json(model: nn.Module) -> str:
     return json.dumps(dataclasses.asdict(model.config), sort_keys=True)
 
 
+def _same_arch(stored_json: str, model: nn.Module) -> bool:
+    """Whether the architecture stored beside the weights is the model's. A field the stored one lacks (added to
+    the config class after those weights were written) must hold its default."""
+    try:
+        stored = json.loads(stored_json)
+    except ValueError:
+        return False
+    current = json.loads(_arch_json(model))
+    defaults = {f.name: f.default for f in dataclasses.fields(model.config) if f.default is not dataclasses.MISSING}
+    added = {k: v for k, v in current.items() if k not in stored}
+    return {k: current.get(k) for k in stored} == stored and all(
+        k in defaults and json.loads(json.dumps(defaults[k])) == v for k, v in added.items()
+    )
+
+
 def check_finite(tensors: dict[str, torch.Tensor], where: str, error: type[Exception]) -> None:
     """Raise ``error`` naming the non-finite floating-point tensors of ``tensors``."""
     bad = [k for k, v in tensors.items() if v.is_floating_point() and not torch.isfinite(v).all()]
@@ -202,7 +217,7 @@ def load_weights(out: str | os.PathLike, model: nn.Module, meta: dict | None = N
         state = load_file(str(path))
     except (SafetensorError, OSError) as exc:
         raise CheckpointError(f"{path}: damaged tensor file ({exc}); retrain") from exc
-    if _META_ARCH in header and header[_META_ARCH] != _arch_json(model):
+    if _META_ARCH in header and not _same_arch(header[_META_ARCH], model):
         raise CheckpointError(
             f"{out}: config.json's model section {_arch_json(model)} does not match the one the weights were "
             f"trained with {header[_META_ARCH]}; was config.json edited?"
