@@ -1,6 +1,7 @@
 """The whole pipeline, tiny: collect a few demonstrations, train a few steps, evaluate two trials, report."""
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -40,8 +41,26 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
     assert (out / "success.png").stat().st_size > 1000
     assert json.loads((out / "results.json").read_text())["preset"] == "tiny"
     assert (out / "videos" / "marker_cap__buds.mp4").stat().st_size > 1000
+    # Every item's wall and CPU seconds, the totals per task and stage, per stage and of the whole run.
+    stages = results["stages"]
+    items = {"collect/marker_cap/keypoint", "collect/marker_cap/acting", "train/marker_cap/acting",
+             "train/marker_cap/monolithic", "eval/marker_cap/buds__train", "eval/marker_cap/oracle__train"}  # fmt: skip
+    totals = {"collect/marker_cap", "train/marker_cap", "eval/marker_cap", "collect", "train", "eval", "all"}
+    assert items | totals <= set(stages)
+    assert all(stages[k]["wall_s"] > 0 and stages[k]["cpu_s"] > 0 and not stages[k]["reused"] for k in items | totals)
+    assert stages["train/marker_cap/acting"]["cpu_s"] > 0.1  # measured in its own training process
+    assert stages["all"]["items"] == len([k for k in stages if k.count("/") == 2]) and stages["all"]["reused"] == 0
+    assert "## Where the time goes" in report and "| **train marker_cap** |" in report
     # A rerun reuses every finished stage: nothing is collected, trained or evaluated again.
     stamp = (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime
     again = run(config)
     assert again["wall_s"] < 30
     assert (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime == stamp
+    made = again["stages"]["train/marker_cap/acting"]
+    assert made["reused"] and made["wall_s"] == stages["train/marker_cap/acting"]["wall_s"]  # the time when made
+    assert again["stages"]["all"]["reused"] == again["stages"]["all"]["items"]
+    # --profile: one trial of the oracle under cProfile, its time by category.
+    profiled = run(replace(config, only_methods=("oracle",), profile=True))["profile"]
+    assert set(profiled["units"]) == {"eval/marker_cap/oracle__train"}
+    assert profiled["stages"]["eval"]["physics"] > 0 and profiled["stages"]["eval"]["rendering"] > 0
+    assert "Inside the stages" in (out / "report.md").read_text()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from buds.cli.options import count, default_workers, folder, workers
+from buds.cli.options import count, default_workers, folder, nonnegative, workers
 
 NAME = "reproduce"
 HELP = "collect → train → evaluate every method → report.md with the paper's Tables 1 and 2"
@@ -33,6 +33,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--methods", default="", help="comma-separated methods to evaluate (default: all)")
     p.add_argument("--no-videos", action="store_true", help="skip the rollout videos")
+    p.add_argument(
+        "--jobs",
+        type=workers,
+        default=1,
+        help="trainings of a task side by side, one process each (at most the CPU cores; default 1: one after "
+        "another in this process, faster on a 2-core machine that other work shares)",
+    )
+    p.add_argument(
+        "--train-threads",
+        type=nonnegative,
+        default=1,
+        help="torch threads per training (default 1; 0: torch's default, the cores)",
+    )
+    p.add_argument("--device", default="cpu", help="where models train: cpu or cuda (default cpu)")
+    p.add_argument(
+        "--ray",
+        default="",
+        metavar="ADDRESS",
+        help="run collection episodes, evaluation trials and trainings as tasks of this running Ray cluster "
+        "(HOST:PORT, auto); keep the cluster on a private network",
+    )
+    p.add_argument("--profile", action="store_true", help="after the run, profile each stage kind into the report")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and its expected times; write nothing")
+    p.add_argument("--no-progress", action="store_true", help="print no progress lines or bars")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -46,7 +70,18 @@ def main(args: argparse.Namespace) -> int:
         workers=args.workers,
         videos=not args.no_videos,
         only_methods=tuple(m.strip() for m in args.methods.split(",") if m.strip()),
+        progress=not args.no_progress,
+        jobs=args.jobs,
+        train_threads=args.train_threads,
+        device=args.device,
+        profile=args.profile,
+        ray=args.ray,
     )
+    if args.dry_run:
+        from buds.pipeline.dryrun import plan_text
+
+        print(plan_text(config))
+        return 0
     run(config)
     print((args.out / "report.md").read_text())
     return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from buds.pipeline.plan import FAILURE_LABELS, benchmark_tasks, starts_of
+from buds.pipeline.report_stages import time_section
 from buds.pipeline.times import STAGE_KEYS, stage_times
 from buds.sim.task import task_class
 from buds.taskspec import PaperFigures
@@ -212,6 +213,7 @@ summed over the stage's finished parts whichever run made them (what one run fro
 
 {time_table(stage_times(out), tasks)}
 
+{time_section(results, tasks)}
 ## BUDS decision latency
 Per step: restab classifier + acting policy, plus the keypoint model when restabilizing.
 

@@ -10,23 +10,44 @@ Layout of the output folder::
 
 A rerun reuses every finished stage: a dataset with its ``.done`` marker, a model with its ``metrics.json``, an
 evaluation with its JSON. An unfinished dataset is recollected from scratch.
+
+Each stage item (a dataset, a model, an evaluation row; :mod:`buds.pipeline.items`) records its wall and CPU
+seconds (child processes included) where it marks itself finished, and ``results.json`` gathers them with the
+totals per task and stage under ``"stages"``. A task's trainings run ``jobs`` at a time in spawned processes
+(:mod:`buds.pipeline.train_jobs`). ``--profile`` adds where the time goes inside each stage kind
+(:mod:`buds.pipeline.profile`).
 """
 
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from buds.data.atomic import atomic_write_text
 from buds.data.lock import WriterLock
 from buds.errors import ConfigError, UnknownNameError
-from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks, datasets_for, models_for, rows_for
+from buds.pipeline.clock import Clock
+from buds.pipeline.estimate import estimate_items
+from buds.pipeline.items import (
+    STAGES,
+    StageItem,
+    collect_items,
+    dataset_size,
+    done_file,
+    eval_items,
+    stage_items,
+    train_items,
+)
+from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks
+from buds.pipeline.progress import PipelineProgress
 from buds.pipeline.subset import write_first_episodes
+from buds.pipeline.times import item_record
+from buds.pipeline.train_jobs import TrainJob, run_train_jobs
 from buds.provenance import versions
 
 PRESETS = ("quick", "paper", "tiny")
+DEVICES = ("cpu", "cuda")
 
 
 @dataclass(frozen=True)
@@ -39,11 +60,23 @@ class ReproduceConfig:
             demonstrations, few training steps, two trials).
         out: output folder.
         trials: evaluation trials per row (default 10, as the paper; tiny: 2).
-        workers: parallel evaluation processes.
+        workers: parallel collection and evaluation processes.
         width, height: camera image size.
         videos: write one rollout video per method and task.
         only_methods: evaluate only the rows of these methods, and collect and train only what they load
             (empty: every row, every model).
+        progress: print the pipeline's progress lines and the inner stages' bars.
+        jobs: trainings of a task run side by side, each in its own process (1: one after another in this
+            process). Default 1: on this project's shared 2-core machine two side by side were slower than one
+            after the other (docs/pipeline.md); ``--jobs 2`` is for cores that are otherwise idle.
+        train_threads: torch threads of each training (0: torch's default, the cores; the old path). Default 1:
+            on the shared 2-core machine a training on 2 threads took 2.3 times as long as on 1. The count
+            changes a model's rounding, so models are bitwise the same for every ``jobs`` at the same
+            ``train_threads``.
+        device: where models train (``cuda``: a GPU).
+        profile: after the run, profile a piece of each stage kind (``results.json``'s ``"profile"``).
+        ray: a Ray cluster address (``buds.parallel``): collection episodes, evaluation trials and trainings
+            run as its tasks; empty: this machine only, and nothing of Ray is imported.
     """
 
     tasks: tuple[str, ...] = (DEFAULT_TASK,)
@@ -57,6 +90,11 @@ class ReproduceConfig:
     only_methods: tuple[str, ...] = ()
     progress: bool = True
     overrides: dict = field(default_factory=dict)
+    jobs: int = 1
+    train_threads: int = 1
+    device: str = "cpu"
+    profile: bool = False
+    ray: str = ""
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -66,6 +104,12 @@ class ReproduceConfig:
                 raise UnknownNameError("task", t, (*benchmark_tasks(), "all"))
         if self.workers < 1:
             raise ConfigError(f"ReproduceConfig.workers={self.workers} must be ≥ 1")
+        if self.jobs < 1:
+            raise ConfigError(f"ReproduceConfig.jobs={self.jobs} must be ≥ 1")
+        if self.train_threads < 0:
+            raise ConfigError(f"ReproduceConfig.train_threads={self.train_threads} must be ≥ 0 (0: torch's default)")
+        if self.device.split(":")[0] not in DEVICES:
+            raise ConfigError(f"ReproduceConfig.device={self.device!r}; allowed: cpu, cuda, cuda:N")
         if self.trials is not None and self.trials < 1:
             raise ConfigError(f"ReproduceConfig.trials={self.trials} must be ≥ 1 (None: the preset's)")
         from buds.evaluation.methods import METHODS
@@ -83,116 +127,162 @@ class ReproduceConfig:
         return self.trials or (2 if self.preset == "tiny" else 10)
 
 
-def _scale(config: ReproduceConfig, n: int) -> int:
-    """Dataset sizes: the paper's, or 3 items in the tiny smoke test (acting_40: 4)."""
-    return n if config.preset != "tiny" else max(2, n // 10)
+def _engine_fields(cls, config: ReproduceConfig) -> dict:
+    """``workers`` and ``ray`` (the job engine of :mod:`buds.parallel`) for a stage config that has them."""
+    from dataclasses import fields
+
+    names = {f.name for f in fields(cls)}
+    if config.ray and "ray" not in names:
+        raise ConfigError(f"--ray: {cls.__name__} has no Ray backend in this version of buds")
+    engine = {}
+    if "workers" in names:
+        engine["workers"] = config.workers
+    if config.ray:
+        engine["ray"] = config.ray
+    return engine
 
 
-def _log(config: ReproduceConfig, message: str) -> None:
-    if config.progress:
-        print(f"[reproduce] {message}", flush=True)
-
-
-def collect_stage(config: ReproduceConfig, task: str) -> dict[str, Path]:
+def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | None = None) -> dict[str, Path]:
     """Every dataset of ``task``; returns name -> file."""
     from buds.collection import CollectConfig
     from buds.collection import run as collect
 
+    progress = progress or PipelineProgress([], {}, enabled=False)
     folder = config.out / "data" / task
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for name, (kind, n) in datasets_for(task, config.only_methods).items():
-        path, done = folder / f"{name}.hdf5", folder / f"{name}.done"
-        files[name] = path
+    for item in collect_items(config, task):
+        path, done = folder / f"{item.name}.hdf5", done_file(config.out, item)
+        files[item.name] = path
         if done.exists():
+            progress.reuse(item)
             continue
         path.unlink(missing_ok=True)
-        _log(config, f"{task}: collecting {name} ({_scale(config, n)} items)")
-        t0 = time.perf_counter()
-        summary = collect(
-            CollectConfig(
-                task=task,
-                kind=kind,
-                out=path,
-                n=_scale(config, n),
-                width=config.width,
-                height=config.height,
-                progress_bar=config.progress,
+        progress.start(item)
+        clock = Clock()
+        if item.kind == "subset":  # the first demos of acting_40: no collection of its own
+            n = write_first_episodes(files["acting_40"], path, item.count)
+            summary = {"items": n, "from": "acting_40"}
+        else:
+            summary = collect(
+                CollectConfig(
+                    task=task,
+                    kind=item.kind,
+                    out=path,
+                    n=item.count,
+                    width=config.width,
+                    height=config.height,
+                    progress_bar=config.progress,
+                    **_engine_fields(CollectConfig, config),
+                )
             )
-        )
-        summary["wall_s"] = time.perf_counter() - t0
+        summary |= clock.record()
         atomic_write_text(done, json.dumps(summary))
-    if "acting_40" not in files:  # no chosen method acts with a learned policy
-        return files
-    acting, done = folder / "acting.hdf5", folder / "acting.done"
-    files["acting"] = acting
-    if not done.exists():
-        acting.unlink(missing_ok=True)
-        n = write_first_episodes(files["acting_40"], acting, _scale(config, 20))
-        atomic_write_text(done, json.dumps({"items": n, "from": "acting_40"}))
+        progress.finish(item, summary["wall_s"])
     return files
 
 
-def train_stage(config: ReproduceConfig, task: str, files: dict[str, Path]) -> dict[str, Path]:
-    """Every model of ``task``; returns name -> run folder."""
-    from buds.training import preset_config
-    from buds.training import run as train
+def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Path] | None = None) -> TrainJob:
+    """The :class:`TrainJob` of a ``train`` item: its preset (tiny: quick's, cut to a few steps) and its dataset
+    (``files[dataset]``, default the run's ``data/<task>/<dataset>.hdf5``)."""
+    from buds.pipeline.plan import MODELS
 
-    folder = config.out / "models" / task
-    out = {}
-    for name, (kind, dataset) in models_for(task, config.only_methods).items():
-        run_dir = folder / name
-        out[name] = run_dir
-        if (run_dir / "metrics.json").exists():
-            continue
-        _log(config, f"{task}: training {name} ({kind}, preset {config.preset})")
-        preset = "quick" if config.preset == "tiny" else config.preset
-        overrides = dict(config.overrides.get(kind, {}))
-        if config.preset == "tiny":
-            overrides = {
-                "epochs": 1,
-                **({"steps_per_epoch": 2} if kind in ("acting", "bc-stabilizer", "monolithic") else {}),
-                **({"augment_factor": 1} if kind in ("keypoint", "grasp", "restab") else {}),
-                **overrides,
-            }
-        t0 = time.perf_counter()
-        train(
-            preset_config(
-                kind, preset, data=str(files[dataset]), out=str(run_dir), progress=config.progress, **overrides
-            )
+    preset = "quick" if config.preset == "tiny" else config.preset
+    kind, dataset = MODELS[item.name]
+    overrides = dict(config.overrides.get(kind, {}))
+    if config.preset == "tiny":
+        overrides = {
+            "epochs": 1,
+            **({"steps_per_epoch": 2} if kind in ("acting", "bc-stabilizer", "monolithic") else {}),
+            **({"augment_factor": 1} if kind in ("keypoint", "grasp", "restab") else {}),
+            **overrides,
+        }
+    run_dir = config.out / "models" / item.task / item.name
+    side_by_side = config.jobs > 1 or bool(config.ray)
+    overrides |= {
+        "data": str((files or {}).get(dataset, config.out / "data" / item.task / f"{dataset}.hdf5")),
+        "out": str(run_dir),
+        "progress": config.progress and not side_by_side,
+    }
+    if config.device != "cpu":
+        overrides["device"] = config.device
+    return TrainJob(
+        item.key, kind, preset, overrides, log=str(run_dir / "train.log") if side_by_side else "",
+        threads=config.train_threads,
+    )  # fmt: skip
+
+
+def train_stage(
+    config: ReproduceConfig, task: str, files: dict[str, Path], progress: PipelineProgress | None = None
+) -> dict[str, Path]:
+    """Every model of ``task``, ``config.jobs`` at a time (the longest expected first); returns name -> run
+    folder."""
+    progress = progress or PipelineProgress([], {}, enabled=False)
+    items = train_items(config, task)
+    todo = []
+    for item in items:
+        if done_file(config.out, item).exists():
+            progress.reuse(item)
+        else:
+            todo.append(item)
+    if config.jobs > 1 or config.ray:
+        estimates = progress.estimates or estimate_items(config, todo)
+        todo.sort(key=lambda i: -estimates[i.key].seconds)
+    by_key = {i.key: i for i in todo}
+    jobs = [train_job_for(config, item, files) for item in todo]
+    if config.ray:
+        _train_on_ray(config, jobs, progress, by_key)
+    else:
+        run_train_jobs(
+            jobs,
+            config.jobs,
+            on_start=lambda job: progress.start(by_key[job.key]),
+            on_finish=lambda job, record: progress.finish(by_key[job.key], record["wall_s"]),
         )
-        (run_dir / "wall_s.json").write_text(json.dumps({"wall_s": time.perf_counter() - t0}))
-    return out
+    return {item.name: config.out / "models" / task / item.name for item in items}
 
 
-def eval_stage(config: ReproduceConfig, task: str) -> list[dict]:
+def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_key) -> None:
+    """The trainings as Ray tasks, one GPU each with ``device=cuda``: each reads its dataset at its path under
+    ``config.out`` (which every node must see there) and sends its run folder back, which this process writes."""
+    from buds.parallel import imap_jobs
+    from buds.pipeline.train_jobs import train_job_shipped, write_shipped
+
+    for job in jobs:
+        progress.start(by_key[job.key])
+    gpus = 1.0 if config.device.startswith("cuda") else 0.0
+    for index, (record, files) in imap_jobs(
+        train_job_shipped, jobs, ray_address=config.ray, gpus_per_job=gpus, lookahead=len(jobs)
+    ):
+        write_shipped(jobs[index], files)
+        progress.finish(by_key[jobs[index].key], record["wall_s"])
+
+
+def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | None = None) -> list[dict]:
     """Every evaluation row of ``task``; returns the eval objects."""
     from buds.evaluation.evaluate import EvalConfig
     from buds.evaluation.evaluate import run as evaluate
 
+    progress = progress or PipelineProgress([], {}, enabled=False)
     folder = config.out / "eval"
     folder.mkdir(parents=True, exist_ok=True)
     videos = config.out / "videos"
     videos.mkdir(parents=True, exist_ok=True)
     results = []
     seen_video: set[str] = set()
-    for row in rows_for(task):
-        if config.only_methods and row.method not in config.only_methods:
-            continue
-        path = folder / f"{row.key}.json"
+    for item in eval_items(config, task):
+        row = item.row
+        path = done_file(config.out, item)
         if path.exists():
+            progress.reuse(item)
             results.append(json.loads(path.read_text()))
             continue
         video = ""
         if config.videos and row.method not in seen_video and row.variant == "train":
             video = str(videos / f"{task}__{row.method}.mp4")
             seen_video.add(row.method)
-        _log(
-            config,
-            f"{task}: evaluating {row.method} ({row.variant}{', ' + row.start if row.start else ''}), "
-            f"{config.n_trials} trials",
-        )
-        t0 = time.perf_counter()
+        progress.start(item)
+        clock = Clock()
         result = evaluate(
             EvalConfig(
                 task=task,
@@ -201,15 +291,16 @@ def eval_stage(config: ReproduceConfig, task: str) -> list[dict]:
                 variant=row.variant,
                 start=row.start,
                 trials=config.n_trials,
-                workers=config.workers,
                 width=config.width,
                 height=config.height,
                 video=video,
+                **_engine_fields(EvalConfig, config),
             )
         )
-        result["wall_s"] = time.perf_counter() - t0
+        result |= clock.record()
         atomic_write_text(path, json.dumps(result))
         results.append(result)
+        progress.finish(item, result["wall_s"])
     return results
 
 
@@ -219,33 +310,71 @@ def run(config: ReproduceConfig) -> dict:
     Raises:
         LockError: another ``buds reproduce`` writes into ``config.out``.
     """
-    t0 = time.perf_counter()
+    clock = Clock()
     if config.out.exists() and not config.out.is_dir():
         raise ConfigError(f"--out {config.out} is an existing file, not a folder; choose another path")
     config.out.mkdir(parents=True, exist_ok=True)
     with WriterLock(config.out):  # one reproduce per output folder
-        return _run_locked(config, t0)
+        return _run_locked(config, clock)
 
 
-def _run_locked(config: ReproduceConfig, t0: float) -> dict:
+def stage_records(config: ReproduceConfig, items: list[StageItem], made: set[str], totals: dict) -> dict:
+    """``results.json``'s ``"stages"``: every item's recorded ``{"wall_s", "cpu_s", "reused"}`` (a reused item's
+    times are those recorded when an earlier run made it), then this run's totals per task and stage
+    (``collect/marker_cap``), per stage (``collect``) and of the whole run (``all``), each with its item count
+    and how many of them were reused."""
+    stages: dict[str, dict] = {}
+    for item in items:
+        record = item_record(config.out, item) or {"wall_s": 0.0, "cpu_s": None}
+        stages[item.key] = {**record, "reused": item.key not in made}
+    for key, total in totals.items():
+        inside = [i for i in items if key == "all" or i.key.startswith(key + "/")]
+        stages[key] = {**total, "items": len(inside), "reused": sum(i.key not in made for i in inside)}
+    return stages
+
+
+def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
     from buds.pipeline.report import write_report
 
+    items = stage_items(config)
+    estimates = estimate_items(config, items)
+    progress = PipelineProgress(items, estimates, config.progress, parallel={"train": config.jobs})
+    totals: dict[str, dict] = {}
     rows = []
     for task in config.task_list:
-        files = collect_stage(config, task)
-        train_stage(config, task, files)
-        rows += eval_stage(config, task)
+        c = Clock()
+        files = collect_stage(config, task, progress)
+        totals[f"collect/{task}"] = c.record()
+        c = Clock()
+        train_stage(config, task, files, progress)
+        totals[f"train/{task}"] = c.record()
+        c = Clock()
+        rows += eval_stage(config, task, progress)
+        totals[f"eval/{task}"] = c.record()
+    for stage in STAGES:
+        totals[stage] = {k: sum(totals[f"{stage}/{t}"][k] for t in config.task_list) for k in ("wall_s", "cpu_s")}
+    totals["all"] = clock.record()
+    progress.done()
     results = {
         "preset": config.preset,
         "tasks": list(config.task_list),
-        "wall_s": time.perf_counter() - t0,
+        "wall_s": totals["all"]["wall_s"],
+        "jobs": config.jobs,
         "versions": versions(),
         "rows": rows,
+        "stages": stage_records(config, items, progress.made, totals),
     }
+    if config.profile:
+        from buds.pipeline.profile import profile_run
+
+        if config.progress:
+            print("[reproduce] profiling a piece of each stage kind", flush=True)
+        results["profile"] = profile_run(config)
     atomic_write_text(config.out / "results.json", json.dumps(results, indent=1))
     write_report(config.out, results)
-    _log(config, f"done in {results['wall_s'] / 60:.1f} min: {config.out / 'report.md'}")
+    if config.progress:
+        print(f"[reproduce] done in {results['wall_s'] / 60:.1f} min: {config.out / 'report.md'}", flush=True)
     return results
 
 
-__all__ = ["ReproduceConfig", "Row", "run"]
+__all__ = ["ReproduceConfig", "Row", "dataset_size", "run"]

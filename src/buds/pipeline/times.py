@@ -27,3 +27,18 @@ def stage_times(out: Path) -> dict[str, dict[str, float]]:
         row = json.loads(ev.read_text())
         add(row["task"], "eval_s", row.get("wall_s", 0.0))
     return times
+
+
+def item_record(out: Path, item) -> dict | None:
+    """The recorded ``{"wall_s", "cpu_s"}`` of a finished :class:`~buds.pipeline.items.StageItem` under ``out``
+    (``cpu_s`` None where a run before CPU times were recorded made it), or None if it is not finished."""
+    from buds.pipeline.items import done_file, record_file
+
+    if not done_file(out, item).exists():
+        return None
+    path = record_file(out, item)
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        record = {}
+    return {"wall_s": float(record.get("wall_s", 0.0)), "cpu_s": record.get("cpu_s")}

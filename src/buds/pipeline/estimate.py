@@ -1,0 +1,144 @@
+"""Seconds each stage item of ``buds reproduce`` is expected to take: what the progress display and ``--dry-run``
+count down from.
+
+Three sources, best first (each estimate says which):
+
+- ``recorded``: the item is finished in the output folder; a run reuses it, and its time is the one recorded
+  when it was made.
+- ``previous run``: a like item (the same collection kind, model or method) finished in the output folder; its
+  rate per item, per model or per trial. Training rates are used only when that run had the same preset.
+- ``built-in``: :data:`COLLECT_S_PER_ITEM`, :data:`TRAIN_S` and :data:`EVAL_S_PER_TRIAL`, measured on this
+  project's 2-core machine on Marker Cap (``make demo`` on a fresh clone, alone on the cores). Other tasks
+  differ: Jacket Zip's cloth makes its collection and evaluation 2 to 5 times slower.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from buds.pipeline.items import StageItem, done_file
+from buds.pipeline.times import item_record
+
+if TYPE_CHECKING:
+    from buds.pipeline.reproduce import ReproduceConfig
+
+# Collection seconds per item (demo, image, rollout) by collection kind; 160x120 images.
+COLLECT_S_PER_ITEM = {
+    "acting": 1.9,
+    "bimanual": 5.0,
+    "grasp": 0.56,
+    "keypoint": 0.47,
+    "restab": 5.4,
+    "stabilizer": 1.8,
+    "subset": 0.05,
+}
+# Training seconds per model folder, by reproduce preset (quick: on torch's 2 threads, one model at a time, alone on
+# the cores; one thread was not timed alone).
+TRAIN_S = {
+    "quick": {
+        "keypoint": 106.0,
+        "grasp": 116.0,
+        "restab": 103.0,
+        "acting": 395.0,
+        "acting_40": 481.0,
+        "bc_stabilizer": 132.0,
+        "monolithic": 292.0,
+    },
+    "tiny": {  # one thread, one after another, on the shared cores (benchmarks/bench_train_jobs.py)
+        "keypoint": 4.0,
+        "grasp": 2.0,
+        "restab": 2.0,
+        "acting": 3.0,
+        "acting_40": 3.0,
+        "bc_stabilizer": 2.0,
+        "monolithic": 9.0,
+    },
+}
+# Evaluation seconds per trial by method, with 2 worker processes.
+EVAL_S_PER_TRIAL = {"oracle": 2.2, "buds": 2.9, "bc-stabilizer": 4.1, "monolithic": 5.2, "buds-40demo": 1.5}
+EVAL_WORKERS_MEASURED = 2
+DEFAULT_S = {"collect": 2.0, "train": 200.0, "eval": 3.0}  # per item / model / trial, for a kind not listed
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Expected seconds of one item and where the figure comes from (``recorded``, ``previous run``,
+    ``built-in``)."""
+
+    seconds: float
+    source: str
+
+    @property
+    def reused(self) -> bool:
+        return self.source == "recorded"
+
+
+def _builtin(config: ReproduceConfig, item: StageItem) -> float:
+    if item.stage == "collect":
+        return item.count * COLLECT_S_PER_ITEM.get(item.kind, DEFAULT_S["collect"])
+    if item.stage == "train":
+        table = TRAIN_S.get(config.preset, TRAIN_S["quick"])  # paper: not measured here, quick's as a floor
+        return table.get(item.name, DEFAULT_S["train"])
+    # An ablation (``buds+oracle-...``) runs BUDS's loop: BUDS's rate.
+    per_trial = EVAL_S_PER_TRIAL.get(item.kind, EVAL_S_PER_TRIAL.get(item.kind.split("+")[0], DEFAULT_S["eval"]))
+    return item.count * per_trial * EVAL_WORKERS_MEASURED / max(1, min(config.workers, item.count))
+
+
+def _previous_preset(out: Path) -> str | None:
+    try:
+        return json.loads((out / "results.json").read_text()).get("preset")
+    except (OSError, ValueError):
+        return None
+
+
+def _rates(config: ReproduceConfig, finished: list[tuple[StageItem, dict]]) -> dict[tuple[str, str], float]:
+    """Per-item (collect), per-model (train) and per-trial (eval) seconds of the finished items, by kind."""
+    same_preset = _previous_preset(config.out) == config.preset
+    sums: dict[tuple[str, str], list[float]] = {}
+    for item, record in finished:
+        if item.stage == "train" and not same_preset:
+            continue
+        what = item.name if item.stage == "train" else item.kind
+        n = 1 if item.stage == "train" else item.count
+        if item.stage in ("collect", "eval"):  # the count it was made with, which a rerun may not share
+            try:
+                made = json.loads(done_file(config.out, item).read_text())
+                n = made.get("items") or len(made.get("trials", ())) or n
+            except (OSError, ValueError):
+                pass
+        acc = sums.setdefault((item.stage, what), [0.0, 0.0])
+        acc[0] += record["wall_s"]
+        acc[1] += max(n, 1)
+    return {k: s / n for k, (s, n) in sums.items() if n}
+
+
+def estimate_items(config: ReproduceConfig, items: list[StageItem]) -> dict[str, Estimate]:
+    """An :class:`Estimate` per item key (see the module docstring for the sources)."""
+    records = {item.key: item_record(config.out, item) for item in items} if config.out.is_dir() else {}
+    finished = [(item, records[item.key]) for item in items if records.get(item.key)]
+    rates = _rates(config, finished)
+    estimates = {}
+    for item in items:
+        record = records.get(item.key)
+        if record is not None:
+            estimates[item.key] = Estimate(record["wall_s"], "recorded")
+            continue
+        what = item.name if item.stage == "train" else item.kind
+        rate = rates.get((item.stage, what))
+        if rate is not None:
+            estimates[item.key] = Estimate(rate * (1 if item.stage == "train" else item.count), "previous run")
+        else:
+            estimates[item.key] = Estimate(_builtin(config, item), "built-in")
+    return estimates
+
+
+def makespan(seconds: list[float], slots: int) -> float:
+    """Wall seconds of jobs of these durations run ``slots`` at a time, the longest first (each starts on the
+    slot that frees first)."""
+    free = [0.0] * max(1, slots)
+    for s in sorted(seconds, reverse=True):
+        free[free.index(min(free))] += s
+    return max(free)

@@ -1,0 +1,64 @@
+"""Trainings side by side (two spawned processes, one torch thread each) give the models one after another gives."""
+
+import json
+
+import torch
+from safetensors.torch import load_file
+
+from buds.data.synthetic import write_episodes, write_keypoint_set
+from buds.pipeline.train_jobs import TrainJob, run_train_jobs
+
+SIZE = (64, 48)
+
+
+def _jobs(files, out):
+    common = dict(epochs=1, progress=False, valid_fraction=0.25, image_size=SIZE)
+    return [
+        TrainJob(
+            "kp",
+            "keypoint",
+            "quick",
+            dict(data=str(files[0]), out=str(out / "kp"), augment_factor=1, **common),
+            threads=1,
+        ),
+        TrainJob(
+            "ac",
+            "acting",
+            "quick",
+            dict(
+                data=str(files[1]),
+                out=str(out / "ac"),
+                rnn_hidden=32,
+                seq_len=4,
+                batch_size=4,
+                steps_per_epoch=2,
+                **common,
+            ),  # fmt: skip
+            log=str(out / "ac" / "train.log"),
+            threads=1,
+        ),
+    ]
+
+
+def test_side_by_side_training_equals_one_after_another(tmp_path):
+    files = (
+        write_keypoint_set(tmp_path / "kp.hdf5", n=8, size=SIZE),
+        write_episodes(tmp_path / "ep.hdf5", episodes=4, steps=5, size=SIZE),
+    )
+    started, finished = [], []
+    alone = run_train_jobs(_jobs(files, tmp_path / "seq"), 1)
+    both = run_train_jobs(
+        _jobs(files, tmp_path / "par"),
+        2,
+        on_start=lambda job: started.append(job.key),
+        on_finish=lambda job, record: finished.append(job.key),
+    )
+    assert started == ["kp", "ac"] and sorted(finished) == ["ac", "kp"]
+    for key in ("kp", "ac"):
+        assert alone[key]["threads"] == both[key]["threads"] == 1
+        assert both[key]["wall_s"] > 0 and both[key]["cpu_s"] > 0  # measured in the training's own process
+        a = load_file(tmp_path / "seq" / key / "model.safetensors")
+        b = load_file(tmp_path / "par" / key / "model.safetensors")
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), key
+        assert json.loads((tmp_path / "par" / key / "wall_s.json").read_text())["wall_s"] == both[key]["wall_s"]
+    assert "acting epoch 1/1" in (tmp_path / "par" / "ac" / "train.log").read_text()  # its output, not ours
