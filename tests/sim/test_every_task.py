@@ -29,7 +29,9 @@ def test_task_steps_and_keeps_the_oracle_contract(name):
     assert isinstance(oracle, Oracle)
     assert oracle.stabilize_point_world.shape == (3,) and oracle.actor_grasp_px.shape == (2,)
     u, v = oracle.stabilize_point_px
-    assert 0 <= u < 80 and 0 <= v < 60, "the stabilizing point is in the keypoint camera's view"
+    cam = env.camera(env.task.keypoint_camera)  # its own size: at least the task's keypoint_min_width
+    assert cam.width == 80 * env.task.keypoint_image_scale(80) and obs["overhead_rgb"].shape[1] == cam.width
+    assert 0 <= u < cam.width and 0 <= v < cam.height, "the stabilizing point is in the keypoint camera's view"
     assert env.task.in_stabilize_region(env, np.asarray(oracle.stabilize_point_world)[None])[0]
     assert not env.task.in_stabilize_region(env, np.asarray(oracle.poor_point_world)[None])[0]
     assert env.task.policy_cameras and env.task.actor_space in ("xyz", "rpy") and env_camera == env.task.keypoint_camera
