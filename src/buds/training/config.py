@@ -247,7 +247,9 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,
-        "image_size": (64, 48),
+        # 128x96, not 64x48: at 64x48 f^r could not tell the stabilizer on the capped marker from it on the next
+        # one, and fired again after every restabilize (Marker Cap, docs/learning.md).
+        "image_size": (128, 96),
         "width": 0.5,
         "epochs": 6,
         "batch_size": 32,
