@@ -8,7 +8,8 @@ process, finds the marker and runs the episode. So exactly one worker dies, in t
 from __future__ import annotations
 
 import os
-import signal
+
+from die import die_if_first
 
 from buds.sim.task import register_task
 from buds.sim.tasks.marker_cap import MarkerCap
@@ -25,10 +26,5 @@ class MarkerCapDiesOnce(MarkerCap):
     def reset(self, env, rng) -> None:
         marker = os.environ.get(MARKER_ENV)
         if marker:
-            try:
-                os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-            except FileExistsError:
-                pass
-            else:
-                os.kill(os.getpid(), signal.SIGKILL)
+            die_if_first(marker)
         super().reset(env, rng)

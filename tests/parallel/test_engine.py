@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from die import die_if_first
 
 from buds.errors import ConfigError
 from buds.parallel import WorkerDiedError, imap_jobs, run_jobs
@@ -23,12 +24,7 @@ def die_once(job: tuple[int, str]) -> int:
     """Square ``x``; job 2 kills its own process the first time (whoever creates the marker file)."""
     x, marker = job
     if x == 2:
-        try:
-            os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-        except FileExistsError:
-            pass
-        else:
-            os.kill(os.getpid(), signal.SIGKILL)
+        die_if_first(marker)
     return x * x
 
 
