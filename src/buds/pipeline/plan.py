@@ -52,13 +52,14 @@ MODELS = {
 def models_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str, str]]:
     """:data:`MODELS` of ``task``: no ``grasp`` model when its actor holds its tool from the start (Cut Vegetable);
     with ``methods``, only the models those methods load (:data:`buds.evaluation.methods.MODEL_PARTS`)."""
-    from buds.evaluation.methods import MODEL_PARTS, OPTIONAL_PARTS
+    from buds.evaluation.methods import ABLATIONS, MODEL_PARTS, OPTIONAL_PARTS, ORACLE_METHODS
 
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
     if methods:
         needed = {part for m in methods for part in MODEL_PARTS[m]}
         # An actor that may need to grasp first: every stabilize-and-act method with a learned f^g.
-        if any(m not in ("monolithic", "oracle", "oracle-pixels", "buds+oracle-grasp") for m in methods):
+        no_grasp = {"monolithic", *ORACLE_METHODS, *(m for m, part in ABLATIONS.items() if part == "grasp")}
+        if any(m not in no_grasp for m in methods):
             needed |= set(OPTIONAL_PARTS)
         models = {k: v for k, v in models.items() if k in needed}
     return models
