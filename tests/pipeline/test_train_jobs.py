@@ -6,7 +6,7 @@ import torch
 from safetensors.torch import load_file
 
 from buds.data.synthetic import write_episodes, write_keypoint_set
-from buds.pipeline.train_jobs import TrainJob, run_train_jobs
+from buds.pipeline.train_jobs import TrainJob, run_train_jobs, train_job, train_job_shipped, write_shipped
 
 SIZE = (64, 48)
 
@@ -62,3 +62,21 @@ def test_side_by_side_training_equals_one_after_another(tmp_path):
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), key
         assert json.loads((tmp_path / "par" / key / "wall_s.json").read_text())["wall_s"] == both[key]["wall_s"]
     assert "acting epoch 1/1" in (tmp_path / "par" / "ac" / "train.log").read_text()  # its output, not ours
+
+
+def test_a_shipped_point_model_arrives_with_its_fine_model(tmp_path):
+    """What a Ray training task sends back (``train_job_shipped``) is the whole run folder: a coarse-to-fine point
+    model's ``refine/`` too (it was dropped once, and the Ray run's f^k ran without its fine model)."""
+    data = write_keypoint_set(tmp_path / "kp.hdf5", n=8, size=(160, 120))  # >= 2x the 64x48 input: refines
+    overrides = dict(data=str(data), epochs=1, progress=False, valid_fraction=0.25, image_size=SIZE,
+                     augment_factor=1, refine_crop=32)  # fmt: skip
+    here = TrainJob("kp", "keypoint", "quick", dict(overrides, out=str(tmp_path / "here")), threads=1)
+    shipped = TrainJob("kp", "keypoint", "quick", dict(overrides, out=str(tmp_path / "shipped")), threads=1)
+    train_job(here)
+    _, files = train_job_shipped(shipped)
+    write_shipped(shipped, files)
+    made = {p.relative_to(tmp_path / "here").as_posix() for p in (tmp_path / "here").rglob("*") if p.is_file()}
+    assert "refine/model.safetensors" in made and set(files) == made - {"train.log"}
+    for name in ("model.safetensors", "refine/model.safetensors"):
+        a, b = load_file(tmp_path / "here" / name), load_file(tmp_path / "shipped" / name)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name

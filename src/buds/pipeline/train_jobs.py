@@ -125,8 +125,9 @@ def run_train_jobs(
 
 def train_job_shipped(job: TrainJob) -> tuple[dict, dict[str, bytes]]:
     """Train ``job`` into a temporary folder of this process's machine and return its record and the run
-    folder's files (name -> bytes): what a Ray task sends back, so that only the pipeline's process writes under
-    ``--out`` (:func:`write_shipped`). The dataset is read at ``job``'s path, which the node must see."""
+    folder's files (path relative to it -> bytes, subfolders included: a point model's ``refine/``): what a Ray
+    task sends back, so that only the pipeline's process writes under ``--out`` (:func:`write_shipped`). The
+    dataset is read at ``job``'s path, which the node must see."""
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="buds-train-") as tmp:
@@ -137,12 +138,13 @@ def train_job_shipped(job: TrainJob) -> tuple[dict, dict[str, bytes]]:
         )
         record = train_job(here)
         run = Path(tmp) / "run"
-        return record, {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+        return record, {p.relative_to(run).as_posix(): p.read_bytes() for p in run.rglob("*") if p.is_file()}
 
 
 def write_shipped(job: TrainJob, files: dict[str, bytes]) -> None:
     """Write a run folder that :func:`train_job_shipped` sent back into ``job.out``; ``metrics.json``, the
     "finished" marker, last."""
-    job.out.mkdir(parents=True, exist_ok=True)
-    for name in sorted(files, key=lambda n: n == "metrics.json"):
-        atomic_write(job.out / name, lambda tmp, data=files[name]: tmp.write_bytes(data))
+    for name in sorted(files, key=lambda n: n == "metrics.json"):  # the top folder's metrics.json: the very last
+        path = job.out / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda tmp, data=files[name]: tmp.write_bytes(data))
