@@ -103,6 +103,9 @@ def fit(
     if info.is_main:
         out.mkdir(parents=True, exist_ok=True)
     model.to(device)
+    # Channels-last convolutions: on this project's 2-core AVX2 CPU one training step of f^r took 0.55x the time,
+    # of π^a's encoders 0.78x, of f^k 0.9x (benchmarks/bench_train.py); the same weights, another memory layout.
+    model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
     start_epoch, step, rows = 0, 0, []
