@@ -7,8 +7,9 @@ import shutil
 import numpy as np
 import pytest
 
+from buds.errors import CheckpointError, UnknownNameError
 from buds.evaluation import EvalConfig, run
-from buds.evaluation.methods import ABLATIONS, load_method
+from buds.evaluation.methods import ABLATIONS, check_method, demo_method, load_method, model_parts
 from buds.policy.oracle import ExpertActing, OracleGraspPoint, OracleRestab, OracleStabilizePoint
 from buds.sim.env import BudsEnv
 from buds.sim.task import make_task
@@ -59,6 +60,25 @@ def test_an_ablation_replaces_exactly_its_part_by_the_oracle(models, tmp_path, m
 @pytest.mark.slow
 def test_an_ablation_runs_an_episode(models):
     result = run(
-        EvalConfig(task=TASK, method="buds+oracle-restab", models=str(models), trials=1, max_steps=6, width=64, height=48)
+        EvalConfig(
+            task=TASK, method="buds+oracle-restab", models=str(models), trials=1, max_steps=6, width=64, height=48
+        )
     )
     assert result["method"] == "buds+oracle-restab" and len(result["trials"]) == 1
+
+
+def test_buds_on_n_demos_is_one_rule_whose_40_is_table_2s_40_demo(models, tmp_path):
+    assert model_parts("buds-5demo") == ("keypoint", "restab", "acting_5")
+    assert model_parts("buds-40demo") == ("keypoint", "restab", "acting_40")  # listed in METHODS, the same rule
+    assert model_parts("buds-20demo") == model_parts("buds") and demo_method(20) == "buds"
+    for bad in ("buds-0demo", "buds-05demo", "buds-demo", "bud-5demo"):
+        with pytest.raises(UnknownNameError, match="buds-<N>demo"):
+            check_method(bad)
+    with pytest.raises(UnknownNameError):
+        EvalConfig(task=TASK, method="buds-0demo")
+    root = tmp_path / "models"
+    shutil.copytree(models / TASK, root / TASK)
+    with pytest.raises(CheckpointError, match="acting_5"):
+        load_method("buds-5demo", root, make_task(TASK))
+    shutil.copytree(root / TASK / "acting_40", root / TASK / "acting_5")
+    assert set(load_method("buds-5demo", root, make_task(TASK)).learned) == {"acting", "grasp", "restab", "keypoint"}

@@ -49,3 +49,44 @@ def test_the_ablation_rows_swap_one_part_each_and_skip_a_pregrasped_tools_grasp(
     assert set(models_for("marker_cap", ("buds+oracle-grasp",))) == {"keypoint", "restab", "acting"}
     assert set(models_for("marker_cap", ("buds+oracle-acting",))) == {"keypoint", "grasp", "restab"}
     assert set(models_for("marker_cap", ("buds+oracle-restab",))) == {"keypoint", "grasp", "acting"}
+
+
+def test_the_demos_curve_trains_pi_a_on_the_first_n_demos_and_reuses_the_20_and_40_demo_models():
+    from buds.pipeline.items import stage_items
+    from buds.pipeline.plan import curve_rows, subsets_for
+    from buds.pipeline.reproduce import ReproduceConfig
+
+    demos = (5, 10, 20, 40)
+    models = models_for("marker_cap", demos=demos)
+    assert {k: v for k, v in models.items() if v[0] == "acting"} == {
+        "acting": ("acting", "acting"),
+        "acting_40": ("acting", "acting_40"),
+        "acting_5": ("acting", "acting_5"),
+        "acting_10": ("acting", "acting_10"),
+    }  # 20 and 40 are the models the tables already train
+    assert subsets_for("marker_cap", demos=demos) == {"acting": 20, "acting_5": 5, "acting_10": 10}
+    assert datasets_for("marker_cap", demos=demos) == DATASETS  # cut from acting_40: nothing more is collected
+    assert [(r.method, r.variant, r.start) for r in curve_rows("jacket_zip", demos)] == [
+        ("buds-5demo", "train", "clean"), ("buds-10demo", "train", "clean"),
+        ("buds", "train", "clean"), ("buds-40demo", "train", "clean"),
+    ]  # fmt: skip
+    # With chosen methods the curve still brings what its rows load; the 20-demo row is BUDS's own.
+    config = ReproduceConfig(preset="quick", only_methods=("oracle",), demos=(40, 5, 20, 5))
+    assert config.demos == (5, 20, 40)
+    names = {stage: [i.name for i in stage_items(config) if i.stage == stage] for stage in ("collect", "train", "eval")}
+    assert names["collect"] == ["acting_40", "keypoint", "grasp", "restab", "acting", "acting_5"]
+    assert names["train"] == ["keypoint", "grasp", "restab", "acting", "acting_40", "acting_5"]
+    assert names["eval"] == ["oracle__train", "buds-5demo__train", "buds__train", "buds-40demo__train"]
+    every = [i.name for i in stage_items(ReproduceConfig(preset="quick", demos=demos)) if i.stage == "eval"]
+    assert every.count("buds__train") == 1 and every[-3:] == ["buds-5demo__train", "buds-10demo__train",
+                                                              "buds-40demo__train"]  # fmt: skip
+    assert stage_items(ReproduceConfig(preset="quick")) == stage_items(ReproduceConfig(preset="quick", demos=()))
+
+
+@pytest.mark.parametrize("demos", [(0,), (41,), (5, 2.5), (True,)])
+def test_the_demos_curve_needs_whole_numbers_acting_40_holds(demos):
+    from buds.errors import ConfigError
+    from buds.pipeline.reproduce import ReproduceConfig
+
+    with pytest.raises(ConfigError, match="from 1 to 40"):
+        ReproduceConfig(demos=demos)

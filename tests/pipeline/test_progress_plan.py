@@ -92,3 +92,29 @@ def test_profile_gives_each_function_a_category_and_the_rest_to_its_callers():
     assert category_of("/v/torch/nn/modules/module.py", "_call_impl") == "model forward"
     assert category_of("/v/h5py/_hl/dataset.py", "__setitem__") == "HDF5"
     assert category_of("/v/buds/sim/ik.py", "solve") == "IK"
+
+
+def test_dry_run_lists_the_demos_curve_and_a_bad_count_is_a_usage_error(tmp_path, capsys):
+    out = tmp_path / "never"
+    argv = ["reproduce", "--preset", "quick", "--out", str(out), "--methods", "oracle", "--dry-run"]
+    assert main([*argv, "--demos", "40,5,20"]) == 0
+    text = capsys.readouterr().out
+    assert not out.exists()
+    assert "5 items (first of acting_40)" in text and "buds-5demo__train" in text
+    assert (
+        "curve, BUDS success against demos N: 5 → buds-5demo__train, 20 → buds__train, 40 → buds-40demo__train" in text
+    )
+    assert text.count("kind acting ") == 3  # acting, acting_40, acting_5: each once
+    for bad, why in (("5,41", "demos 41: each N must be a whole number from 1 to 40"), ("5,x", "'x' is not a whole"),
+                     ("", "'': give comma-separated numbers")):  # fmt: skip
+        assert main([*argv, "--demos", bad]) == 2
+        assert f"argument --demos: {why}" in capsys.readouterr().err
+
+
+def test_a_training_on_other_demos_is_estimated_between_the_20_and_40_demo_ones(tmp_path):
+    config = ReproduceConfig(preset="quick", out=tmp_path, only_methods=("oracle",), demos=(5, 20, 30, 40))
+    estimates = estimate_items(config, stage_items(config))
+    low, high = (estimates[f"train/marker_cap/{m}"].seconds for m in ("acting", "acting_40"))
+    assert estimates["train/marker_cap/acting_30"].seconds == pytest.approx((low + high) / 2)
+    assert estimates["train/marker_cap/acting_5"].seconds < low
+    assert estimates["eval/marker_cap/buds-5demo__train"] == estimates["eval/marker_cap/buds__train"]  # BUDS's loop

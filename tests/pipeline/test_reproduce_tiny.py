@@ -20,6 +20,7 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
         videos=True,
         only_methods=("oracle", "buds", "monolithic"),
         progress=False,
+        demos=(10, 20, 40),  # the curve: one model more (acting_10), acting and acting_40 as they are
     )
     results = run(config)
     rows = {(r["method"], r["variant"]): r for r in results["rows"]}
@@ -29,17 +30,24 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
         ("monolithic", "train"),
         ("buds", "easy"),
         ("buds", "hard"),
-    }  # Table 2's out-of-distribution rows come with the method
+        ("buds-10demo", "train"),
+        ("buds-40demo", "train"),
+    }  # Table 2's out-of-distribution rows come with the method; the curve's 20-demo row is buds's
     for r in rows.values():
         assert len(r["trials"]) == 2 and 0.0 <= r["mean"] <= 1.0
         assert set(r["failures"]) >= {"stabilize_point", "restabilize", "grasp", "acting"}
     assert rows[("oracle", "train")]["mean"] > 0.6  # the oracle upper bound works through the runtime
     trained = {p.name for p in (out / "models" / "marker_cap").iterdir() if (p / "model.safetensors").exists()}
-    assert trained == {"keypoint", "grasp", "restab", "acting", "monolithic"}  # what the three methods load, only
+    assert trained == {"keypoint", "grasp", "restab", "acting", "monolithic", "acting_10", "acting_40"}  # only these
     report = (out / "report.md").read_text()
     assert "Table 1" in report and "Marker Cap" in report and "90.1" in report  # the paper's figure beside ours
     assert (out / "success.png").stat().st_size > 1000
     assert json.loads((out / "results.json").read_text())["preset"] == "tiny"
+    curve = results["demos"]["marker_cap"]
+    assert [(p["demos"], p["method"], p["trials"]) for p in curve] == [
+        (10, "buds-10demo", 2), (20, "buds", 2), (40, "buds-40demo", 2),
+    ]  # fmt: skip
+    assert "## BUDS success against the number of demonstrations" in report and (out / "demos.png").exists()
     assert (out / "videos" / "marker_cap__buds.mp4").stat().st_size > 1000
     # Every item's wall and CPU seconds, the totals per task and stage, per stage and of the whole run.
     stages = results["stages"]
@@ -60,7 +68,7 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
     assert made["reused"] and made["wall_s"] == stages["train/marker_cap/acting"]["wall_s"]  # the time when made
     assert again["stages"]["all"]["reused"] == again["stages"]["all"]["items"]
     # --profile: one trial of the oracle under cProfile, its time by category.
-    profiled = run(replace(config, only_methods=("oracle",), profile=True))["profile"]
+    profiled = run(replace(config, only_methods=("oracle",), demos=(), profile=True))["profile"]
     assert set(profiled["units"]) == {"eval/marker_cap/oracle__train"}
     assert profiled["stages"]["eval"]["physics"] > 0 and profiled["stages"]["eval"]["rendering"] > 0
     assert "Inside the stages" in (out / "report.md").read_text()

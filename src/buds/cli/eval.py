@@ -7,8 +7,8 @@ import json
 import logging
 from pathlib import Path
 
-from buds.cli.options import count, image_side, new_file, nonnegative, workers
-from buds.evaluation.methods import METHODS
+from buds.cli.options import count, image_side, method, new_file, nonnegative, workers
+from buds.evaluation.methods import DEMO_METHODS, METHODS
 
 NAME = "eval"
 HELP = "evaluate a method (buds, baselines, oracle) on a task: progress, failures, latency"
@@ -16,7 +16,14 @@ HELP = "evaluate a method (buds, baselines, oracle) on a task: progress, failure
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", required=True, help="registered task name")
-    p.add_argument("--method", required=True, choices=METHODS)
+    p.add_argument(
+        "--method",
+        required=True,
+        type=method,
+        metavar="METHOD",
+        help=f"one of {', '.join(METHODS)}, or {DEMO_METHODS} (BUDS with π^a from MODELS/<task>/acting_<N>, "
+        "trained on the first N demos)",
+    )
     p.add_argument("--models", default="", help="models folder: MODELS/<task>/<part>/ (not needed for oracle)")
     p.add_argument("--variant", default="train", help="object variant (train, easy, hard, ...)")
     p.add_argument("--start", default="", help="start condition (Jacket Zip: clean, occluded)")

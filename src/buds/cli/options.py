@@ -80,6 +80,17 @@ def image_size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def method(text: str) -> str:
+    """An evaluated method: one of :data:`buds.evaluation.methods.METHODS`, or ``buds-<N>demo``."""
+    from buds.errors import UnknownNameError
+    from buds.evaluation.methods import check_method
+
+    try:
+        return check_method(text)
+    except UnknownNameError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def folder(text: str) -> Path:
     """An output folder: it may exist, but not as a file."""
     path = Path(text)

@@ -6,9 +6,23 @@ import argparse
 from pathlib import Path
 
 from buds.cli.options import count, default_workers, folder, nonnegative, workers
+from buds.errors import ConfigError
 
 NAME = "reproduce"
 HELP = "collect → train → evaluate every method → report.md with the paper's Tables 1 and 2"
+
+
+def demo_counts(text: str) -> tuple[int, ...]:
+    """``--demos``: comma-separated numbers of demonstrations, each 1 to 40 (:func:`buds.pipeline.plan.check_demos`)."""
+    from buds.pipeline.plan import check_demos
+
+    parts = [part.strip() for part in text.split(",") if part.strip()]
+    if not parts:
+        raise argparse.ArgumentTypeError(f"{text!r}: give comma-separated numbers of demos, e.g. 5,10,20,40")
+    try:
+        return check_demos(tuple(count(part) for part in parts))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,6 +47,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--methods", default="", help="comma-separated methods to evaluate (default: all)")
     p.add_argument("--no-videos", action="store_true", help="skip the rollout videos")
+    p.add_argument(
+        "--demos",
+        type=demo_counts,
+        default=(),
+        metavar="N,N,...",
+        help="the data-efficiency curve: train π^a on the first N demos of acting_40 for each N (1 to 40; 20 and 40 "
+        "reuse the acting and acting_40 models) and report BUDS success against N (default: no curve)",
+    )
     p.add_argument(
         "--jobs",
         type=workers,
@@ -76,6 +98,7 @@ def main(args: argparse.Namespace) -> int:
         device=args.device,
         profile=args.profile,
         ray=args.ray,
+        demos=args.demos,
     )
     if args.dry_run:
         from buds.pipeline.dryrun import plan_text

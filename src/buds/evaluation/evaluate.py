@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from buds.errors import ConfigError, EvaluationError, UnknownNameError
+from buds.errors import ConfigError, EvaluationError
 from buds.evaluation.failures import LABELS, attribute_failure
-from buds.evaluation.methods import METHODS, Method, load_method
+from buds.evaluation.methods import Method, check_method, load_method
 from buds.evaluation.seeds import eval_seeds
 from buds.evaluation.video import RolloutVideo
 from buds.parallel import WorkerDiedError, process_state, run_jobs
@@ -50,7 +50,7 @@ class EvalConfig:
 
     Attributes:
         task: registered task name.
-        method: one of :data:`~buds.evaluation.methods.METHODS`.
+        method: one of :data:`~buds.evaluation.methods.METHODS`, or ``buds-<N>demo`` (π^a from ``acting_<N>``).
         models: the models folder (``models/<task>/<part>/``); empty for ``oracle``.
         variant: object variant.
         start: start condition passed to the task as ``start=`` (Jacket Zip: clean, occluded); empty: default.
@@ -85,8 +85,7 @@ class EvalConfig:
     restab_threshold: float | None = None
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise UnknownNameError("method", self.method, METHODS)
+        check_method(self.method)
         for name, lo in (("trials", 1), ("workers", 1), ("seed_offset", 0), ("max_steps", 0), ("width", 32)):
             if getattr(self, name) < lo:
                 raise ConfigError(f"EvalConfig.{name}={getattr(self, name)}; allowed: >= {lo}")

@@ -7,6 +7,7 @@
 | ``no-restable`` | ``keypoint``, ``grasp``\\*, ``acting`` | f^k once | never | π^a |
 | ``monolithic`` | ``monolithic`` | one BC-RNN, 14-D actions for both arms | — | — |
 | ``buds-40demo`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting_40`` | f^k | f^r | π^a (40 demos) |
+| ``buds-<N>demo`` | ``keypoint``, ``grasp``\\*, ``restab``, ``acting_<N>`` | f^k | f^r | π^a (the first N demos) |
 | ``oracle`` | nothing | oracle point | oracle | scripted expert |
 | ``oracle-pixels`` | nothing | oracle *pixel*, deprojected with depth | oracle | scripted expert |
 | ``buds+oracle-<part>`` | ``buds``'s, less ``<part>`` | ``buds`` with exactly one learned part replaced by its oracle | | |
@@ -16,6 +17,11 @@ The four ablation methods (:data:`ABLATIONS`: ``buds+oracle-keypoint``, ``buds+o
 replaces one part by an oracle of the same output: f^k and f^g by the oracle *pixel* (deprojected with depth, as
 the learned model's pixel is), f^r by the oracle "restabilize needed", π^a by the scripted expert (which tracks
 simulator state across a restabilize, so π^a is not reset after one).
+
+``buds-<N>demo`` is BUDS with π^a trained on the first N demonstrations (:func:`demos_of`, :func:`acting_part`):
+``buds-40demo`` is Table 2's 40-Demo, and ``buds reproduce --demos`` evaluates one per N for its data-efficiency
+curve. Only ``buds-40demo`` is listed in :data:`METHODS`; every N is accepted where a method name is
+(:func:`check_method`).
 
 ``oracle-pixels`` is a diagnostic, not a paper row: the learned pipeline's geometric upper bound (a perfect f^k
 and f^g still go through the depth image, so occlusion by an arm or a surface below the grasp height shows).
@@ -28,6 +34,7 @@ stabilizer arm's Δxyz used).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -46,6 +53,29 @@ from buds.policy.oracle import (
 from buds.runtime.loop import LoopConfig
 from buds.sim.env import ARMS, BudsEnv
 from buds.sim.task import Task
+
+ACTING_DEMOS = 20  # demonstrations of π^a in the ``acting`` folder (the paper's); ``acting_<N>`` holds N
+DEMO_METHODS = "buds-<N>demo"  # how error messages and ``--help`` name the family of :func:`demos_of`
+
+
+def demos_of(name: str) -> int | None:
+    """N of ``buds-<N>demo`` (BUDS with π^a trained on the first N demonstrations, N ≥ 1); None for any other
+    name."""
+    match = re.fullmatch(r"buds-([1-9][0-9]*)demo", name)
+    return int(match.group(1)) if match else None
+
+
+def demo_method(n: int) -> str:
+    """The method of BUDS with π^a trained on the first ``n`` demonstrations: ``buds`` for the paper's 20 (its
+    ``acting`` folder), else ``buds-<n>demo``."""
+    return "buds" if n == ACTING_DEMOS else f"buds-{n}demo"
+
+
+def acting_part(n: int) -> str:
+    """The models sub-folder of π^a trained on the first ``n`` demonstrations: ``acting`` for the paper's 20,
+    else ``acting_<n>`` (``acting_40``: Table 2's 40-Demo)."""
+    return "acting" if n == ACTING_DEMOS else f"acting_{n}"
+
 
 # ``buds`` with one learned part replaced by its oracle: method name -> the part.
 ABLATIONS = {
@@ -71,7 +101,7 @@ MODEL_PARTS = {
     "bc-stabilizer": ("bc_stabilizer", "restab", "acting"),
     "no-restable": ("keypoint", "acting"),
     "monolithic": ("monolithic",),
-    "buds-40demo": ("keypoint", "restab", "acting_40"),
+    "buds-40demo": ("keypoint", "restab", acting_part(40)),
     "oracle": (),
     "oracle-pixels": (),
     **{m: tuple(p for p in ("keypoint", "restab", "acting") if p != part) for m, part in ABLATIONS.items()},
@@ -79,12 +109,26 @@ MODEL_PARTS = {
 OPTIONAL_PARTS = ("grasp",)
 
 
+def check_method(name: str) -> str:
+    """``name`` if it is a method (one of :data:`METHODS` or ``buds-<N>demo``); else an error listing them."""
+    if name not in METHODS and demos_of(name) is None:
+        raise UnknownNameError("method", name, (*METHODS, DEMO_METHODS))
+    return name
+
+
+def model_parts(name: str) -> tuple[str, ...]:
+    """The sub-folders of ``MODELS/<task>/`` method ``name`` loads (:data:`MODEL_PARTS`; ``buds-<N>demo``:
+    ``buds``'s with ``acting_<N>``)."""
+    n = demos_of(check_method(name))
+    return MODEL_PARTS[name] if n is None else ("keypoint", "restab", acting_part(n))
+
+
 @dataclass
 class Method:
     """A method with its learned models loaded (once per worker); :meth:`components` binds it to an episode.
 
     Attributes:
-        name: one of :data:`METHODS`.
+        name: one of :data:`METHODS`, or ``buds-<N>demo``.
         task: the task the models were trained for.
         learned: the loaded components by part name (``keypoint``, ``grasp``, ``restab``, ``acting``,
             ``bc_stabilizer``, ``monolithic``).
@@ -155,8 +199,7 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     Raises:
         UnknownNameError: unknown method. CheckpointError: a needed folder is missing or holds the wrong model.
     """
-    if name not in METHODS:
-        raise UnknownNameError("method", name, METHODS)
+    parts = model_parts(name)
     loop_config = loop_config or LoopConfig()
     if name in ORACLE_METHODS:
         # The loop settings of scripted episodes (data collection): the expert tracks sim state across a
@@ -167,7 +210,7 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     if not models_dir:
         raise CheckpointError(f"method {name!r} needs trained models: pass --models DIR (layout DIR/<task>/<part>/)")
     root = Path(models_dir) / task.name
-    missing = [p for p in MODEL_PARTS[name] if not (root / p / "config.json").exists()]
+    missing = [p for p in parts if not (root / p / "config.json").exists()]
     if missing:
         raise CheckpointError(
             f"method {name!r} needs {', '.join(str(root / p) for p in missing)} (each a `buds train` run folder "
@@ -179,14 +222,14 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     if name == "monolithic":
         learned["monolithic"] = load_bc_policy(root / "monolithic", (14,))
         return Method(name, task, learned, loop_config)
-    acting = "acting_40" if name == "buds-40demo" else "acting"
-    if acting in MODEL_PARTS[name]:
-        learned["acting"] = load_bc_policy(root / acting, (3,))
+    acting = [p for p in parts if p.startswith("acting")]  # acting or acting_<N>
+    if acting:
+        learned["acting"] = load_bc_policy(root / acting[0], (3,))
     if (root / "grasp" / "config.json").exists() and ABLATIONS.get(name) != "grasp":
         learned["grasp"] = load_point_model(root / "grasp", task.keypoint_camera)
-    if "restab" in MODEL_PARTS[name]:
+    if "restab" in parts:
         learned["restab"] = load_restab(root / "restab")
-    if "keypoint" in MODEL_PARTS[name]:
+    if "keypoint" in parts:
         learned["keypoint"] = load_point_model(root / "keypoint", task.keypoint_camera)
     if name == "bc-stabilizer":
         policy = load_bc_policy(root / "bc_stabilizer", (3, 7, 14))
@@ -195,4 +238,19 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
     return Method(name, task, learned, loop_config)
 
 
-__all__ = ["ABLATIONS", "METHODS", "MODEL_PARTS", "ORACLE_METHODS", "OPTIONAL_PARTS", "Method", "load_method"]
+__all__ = [
+    "ABLATIONS",
+    "ACTING_DEMOS",
+    "DEMO_METHODS",
+    "METHODS",
+    "MODEL_PARTS",
+    "ORACLE_METHODS",
+    "OPTIONAL_PARTS",
+    "Method",
+    "acting_part",
+    "check_method",
+    "demo_method",
+    "demos_of",
+    "load_method",
+    "model_parts",
+]

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from buds.pipeline.estimate import estimate_items, makespan
 from buds.pipeline.items import STAGES, StageItem, stage_items
+from buds.pipeline.plan import curve_rows
 from buds.pipeline.progress import clock_text
 
 if TYPE_CHECKING:
@@ -24,8 +25,9 @@ def _what(item: StageItem) -> str:
 
 
 def plan_text(config: ReproduceConfig) -> str:
-    """The plan as text: a line per item (what, ~minutes, the estimate's source), a total per stage, and the
-    whole run (a stage's trainings side by side count as ``config.jobs`` at a time)."""
+    """The plan as text: a line per item (what, ~minutes, the estimate's source), a total per stage, the rows of
+    the ``--demos`` curve, and the whole run (a stage's trainings side by side count as ``config.jobs`` at a
+    time)."""
     items = stage_items(config)
     estimates = estimate_items(config, items)
     lines = [
@@ -48,6 +50,10 @@ def plan_text(config: ReproduceConfig) -> str:
                 lines.append(
                     f"    {item.name:<36} {_what(item):<30} ~{clock_text(est.seconds):>7}  [{SOURCE_MARK[est.source]}]"
                 )
+        if config.demos:
+            rows = curve_rows(task, config.demos)
+            points = [f"{n} → {row.key[len(task) + 2 :]}" for n, row in zip(config.demos, rows, strict=True)]
+            lines.append(f"  curve, BUDS success against demos N: {', '.join(points)}")
     lines.append(f"total: ~{clock_text(run_s)} (h:mm:ss) to run; nothing was written")
     if any(e.source == "built-in" for e in estimates.values()):
         lines.append(

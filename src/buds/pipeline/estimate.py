@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from buds.pipeline.items import StageItem, done_file
+from buds.pipeline.plan import DATASETS, acting_sets
 from buds.pipeline.times import item_record
 
 if TYPE_CHECKING:
@@ -36,7 +37,7 @@ COLLECT_S_PER_ITEM = {
     "subset": 0.05,
 }
 # Training seconds per model folder, by reproduce preset (quick: on torch's 2 threads, one model at a time, alone on
-# the cores; one thread was not timed alone).
+# the cores; one thread was not timed alone). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
         "keypoint": 106.0,
@@ -77,13 +78,23 @@ class Estimate:
 
 
 def _builtin(config: ReproduceConfig, item: StageItem) -> float:
+    from buds.evaluation.methods import ACTING_DEMOS, demos_of
+
     if item.stage == "collect":
         return item.count * COLLECT_S_PER_ITEM.get(item.kind, DEFAULT_S["collect"])
     if item.stage == "train":
         table = TRAIN_S.get(config.preset, TRAIN_S["quick"])  # paper: not measured here, quick's as a floor
+        n = acting_sets(config.demos).get(item.name)
+        if item.name not in table and n is not None:
+            # π^a on the first n demos: its steps are fixed, its data loading and validation grow with n; linear
+            # through the 20- and 40-demo trainings.
+            low, high = table["acting"], table["acting_40"]
+            return low + (high - low) * (n - ACTING_DEMOS) / (DATASETS["acting_40"][1] - ACTING_DEMOS)
         return table.get(item.name, DEFAULT_S["train"])
-    # An ablation (``buds+oracle-...``) runs BUDS's loop: BUDS's rate.
-    per_trial = EVAL_S_PER_TRIAL.get(item.kind, EVAL_S_PER_TRIAL.get(item.kind.split("+")[0], DEFAULT_S["eval"]))
+    # An ablation (``buds+oracle-...``) or BUDS on another number of demos (``buds-<N>demo``) runs BUDS's loop:
+    # BUDS's rate.
+    like = "buds" if demos_of(item.kind) else item.kind.split("+")[0]
+    per_trial = EVAL_S_PER_TRIAL.get(item.kind, EVAL_S_PER_TRIAL.get(like, DEFAULT_S["eval"]))
     return item.count * per_trial * EVAL_WORKERS_MEASURED / max(1, min(config.workers, item.count))
 
 

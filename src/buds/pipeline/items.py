@@ -8,13 +8,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from buds.pipeline.plan import Row, datasets_for, models_for, rows_for
+from buds.pipeline.plan import Row, curve_rows, datasets_for, models_for, rows_for, subsets_for
 
 if TYPE_CHECKING:
     from buds.pipeline.reproduce import ReproduceConfig
 
 STAGES = ("collect", "train", "eval")
-ACTING_SUBSET = "acting"  # the 20-demo set, cut from acting_40 (no collection of its own)
 
 
 def dataset_size(preset: str, n: int) -> int:
@@ -30,7 +29,7 @@ class StageItem:
         stage: ``collect``, ``train`` or ``eval``.
         task: the task.
         name: the dataset name, model folder or evaluation row (``method__variant[__start]``).
-        kind: the collection kind (``subset`` for the acting set cut from acting_40), training kind or method.
+        kind: the collection kind (``subset`` for an acting set cut from acting_40), training kind or method.
         count: items to collect or trials to run; 0 for a model.
         row: the evaluation row (``eval`` items only).
     """
@@ -54,28 +53,32 @@ class StageItem:
 
 
 def collect_items(config: ReproduceConfig, task: str) -> list[StageItem]:
-    """The datasets of ``task`` (and the acting set cut from acting_40 when a method acts with a learned policy)."""
+    """The datasets of ``task``, then the acting sets cut from acting_40 (``acting``, and ``acting_<N>`` per N of
+    ``config.demos``) that its models train on."""
+    methods, demos = config.only_methods, config.demos
     items = [
         StageItem("collect", task, name, kind, dataset_size(config.preset, n))
-        for name, (kind, n) in datasets_for(task, config.only_methods).items()
+        for name, (kind, n) in datasets_for(task, methods, demos).items()
     ]
-    if any(i.name == "acting_40" for i in items):
-        items.append(StageItem("collect", task, ACTING_SUBSET, "subset", dataset_size(config.preset, 20)))
+    items += [
+        StageItem("collect", task, name, "subset", dataset_size(config.preset, n))
+        for name, n in subsets_for(task, methods, demos).items()
+    ]
     return items
 
 
 def train_items(config: ReproduceConfig, task: str) -> list[StageItem]:
     """The models of ``task``; ``kind`` is the training kind, ``name`` the run folder."""
-    return [StageItem("train", task, name, kind) for name, (kind, _) in models_for(task, config.only_methods).items()]
+    models = models_for(task, config.only_methods, config.demos)
+    return [StageItem("train", task, name, kind) for name, (kind, _) in models.items()]
 
 
 def eval_items(config: ReproduceConfig, task: str) -> list[StageItem]:
-    """The evaluation rows of ``task`` (only the chosen methods' when ``config.only_methods`` is set)."""
-    return [
-        StageItem("eval", task, row.key[len(task) + 2 :], row.method, config.n_trials, row)
-        for row in rows_for(task)
-        if not config.only_methods or row.method in config.only_methods
-    ]
+    """The evaluation rows of ``task`` (only the chosen methods' when ``config.only_methods`` is set), then the
+    rows of the data-efficiency curve of ``config.demos`` that are not among them (the 20-demo one is ``buds``'s)."""
+    rows = [r for r in rows_for(task) if not config.only_methods or r.method in config.only_methods]
+    rows += [r for r in curve_rows(task, config.demos) if r not in rows]
+    return [StageItem("eval", task, row.key[len(task) + 2 :], row.method, config.n_trials, row) for row in rows]
 
 
 def stage_items(config: ReproduceConfig) -> list[StageItem]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from buds.errors import UnknownNameError
+from buds.errors import ConfigError, UnknownNameError
 from buds.sim.task import task_class, task_names
 
 DEFAULT_TASK = "marker_cap"
@@ -28,7 +28,7 @@ def starts_of(task: str) -> tuple[str, ...]:
     return task_class(task).starts or ("",)
 
 
-# Dataset name -> (collection kind, n). ``acting`` is the first 20 demos of ``acting_40``.
+# Dataset name -> (collection kind, n). ``acting`` is the first 20 demos of ``acting_40`` (:func:`acting_sets`).
 DATASETS = {
     "acting_40": ("acting", 40),
     "keypoint": ("keypoint", 30),
@@ -49,14 +49,40 @@ MODELS = {
 }
 
 
-def models_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str, str]]:
+def check_demos(demos: tuple[int, ...]) -> tuple[int, ...]:
+    """``demos`` (the numbers of demonstrations of the data-efficiency curve) sorted, each once; an error unless
+    each is a whole number from 1 to 40, as π^a trains on the first N demos of ``acting_40``."""
+    full = DATASETS["acting_40"][1]
+    bad = [n for n in demos if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= full]
+    if bad:
+        raise ConfigError(
+            f"demos {', '.join(map(repr, bad))}: each N must be a whole number from 1 to {full} "
+            f"(π^a trains on the first N demos of acting_40, which holds {full})"
+        )
+    return tuple(sorted(set(demos)))
+
+
+def acting_sets(demos: tuple[int, ...] = ()) -> dict[str, int]:
+    """The acting datasets cut from ``acting_40`` (no collection of their own), name -> its first n demos:
+    ``acting`` (the paper's 20) and ``acting_<N>`` for each N of ``demos`` but 20 and 40."""
+    from buds.evaluation.methods import ACTING_DEMOS, acting_part
+
+    return {acting_part(n): n for n in (ACTING_DEMOS, *demos) if n != DATASETS["acting_40"][1]}
+
+
+def models_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, tuple[str, str]]:
     """:data:`MODELS` of ``task``: no ``grasp`` model when its actor holds its tool from the start (Cut Vegetable);
-    with ``methods``, only the models those methods load (:data:`buds.evaluation.methods.MODEL_PARTS`)."""
-    from buds.evaluation.methods import ABLATIONS, MODEL_PARTS, OPTIONAL_PARTS, ORACLE_METHODS
+    with ``methods``, only the models those methods load (:func:`buds.evaluation.methods.model_parts`). ``demos``
+    adds π^a on the first N demos for each N (``acting_<N>``; 20 and 40 are ``acting`` and ``acting_40``), with
+    what the curve's rows (:func:`curve_rows`) load."""
+    from buds.evaluation.methods import ABLATIONS, OPTIONAL_PARTS, ORACLE_METHODS, acting_part, demo_method, model_parts
 
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
+    for n in demos:
+        models.setdefault(acting_part(n), ("acting", acting_part(n)))
     if methods:
-        needed = {part for m in methods for part in MODEL_PARTS[m]}
+        methods = (*methods, *map(demo_method, demos))
+        needed = {part for m in methods for part in model_parts(m)}
         # An actor that may need to grasp first: every stabilize-and-act method with a learned f^g.
         no_grasp = {"monolithic", *ORACLE_METHODS, *(m for m, part in ABLATIONS.items() if part == "grasp")}
         if any(m not in no_grasp for m in methods):
@@ -65,10 +91,18 @@ def models_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str,
     return models
 
 
-def datasets_for(task: str, methods: tuple[str, ...] = ()) -> dict[str, tuple[str, int]]:
-    """:data:`DATASETS` the models of :func:`models_for` train on (``acting`` is cut from ``acting_40``)."""
-    used = {dataset for _, dataset in models_for(task, methods).values()}
-    return {k: v for k, v in DATASETS.items() if k in used or (k == "acting_40" and "acting" in used)}
+def subsets_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, int]:
+    """:func:`acting_sets` the models of :func:`models_for` train on."""
+    used = {dataset for _, dataset in models_for(task, methods, demos).values()}
+    return {k: n for k, n in acting_sets(demos).items() if k in used}
+
+
+def datasets_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, tuple[str, int]]:
+    """:data:`DATASETS` the models of :func:`models_for` train on, ``acting_40`` also when only a set cut from it
+    (:func:`subsets_for`) is."""
+    used = {dataset for _, dataset in models_for(task, methods, demos).values()}
+    cut = bool(subsets_for(task, methods, demos))
+    return {k: v for k, v in DATASETS.items() if k in used or (k == "acting_40" and cut)}
 
 
 @dataclass(frozen=True)
@@ -116,6 +150,15 @@ def rows_for(task: str) -> list[Row]:
             Row(task, "buds-40demo", "hard", start),
         ]
     return rows
+
+
+def curve_rows(task: str, demos: tuple[int, ...]) -> list[Row]:
+    """The rows of the data-efficiency curve: BUDS with π^a on the first N demos, per N of ``demos``, on the
+    training objects and the first start condition (N = 20 is the ``buds`` row of :func:`rows_for`)."""
+    from buds.evaluation.methods import demo_method
+
+    start = starts_of(check_task(task))[0]
+    return [Row(task, demo_method(n), start=start) for n in demos]
 
 
 FAILURE_LABELS = ("stabilize_point", "acting", "restabilize", "grasp")  # the paper's w_s, pi^a, f^r, G

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from buds.pipeline.plan import FAILURE_LABELS, benchmark_tasks, starts_of
+from buds.pipeline.plan import FAILURE_LABELS, benchmark_tasks, curve_rows, starts_of
 from buds.pipeline.report_stages import time_section
 from buds.pipeline.times import STAGE_KEYS, stage_times
 from buds.sim.task import task_class
@@ -154,6 +154,97 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     plt.close(fig)
 
 
+def demo_curve(rows: list[dict], tasks: tuple[str, ...], demos: tuple[int, ...]) -> dict[str, list[dict]]:
+    """``results.json``'s ``"demos"``: per task, per N of ``demos``, the BUDS row with π^a on the first N demos
+    (:func:`buds.pipeline.plan.curve_rows`) as ``{"demos", "method", "start", "mean", "std", "trials",
+    "failures"}``; ``mean`` and ``std`` are None for a row not evaluated."""
+    curve: dict[str, list[dict]] = {}
+    for task in tasks:
+        points = curve.setdefault(task, [])
+        for n, row in zip(demos, curve_rows(task, demos), strict=True):
+            r = _find(rows, task, row.method, row.variant, row.start)
+            points.append(
+                {
+                    "demos": n,
+                    "method": row.method,
+                    "start": row.start,
+                    "mean": None if r is None else r["mean"],
+                    "std": None if r is None else r["std"],
+                    "trials": 0 if r is None else len(r["trials"]),
+                    "failures": {} if r is None else r["failures"],
+                }
+            )
+    return curve
+
+
+def demos_table(points: list[dict]) -> str:
+    """Markdown: one task's curve, a line per N (success % ± std, trials, BUDS failure counts)."""
+    lines = ["| Demos N | Method | Success % | Trials | BUDS failures ŵˢ / πᵃ / fʳ / G |", "|---|---|---|---|---|"]
+    for p in points:
+        row = None if p["mean"] is None else p
+        lines.append(f"| {p['demos']} | {p['method']} | {_pct(row)} | {p['trials']} | {_failures(row)} |")
+    return "\n".join(lines)
+
+
+def demos_chart(curve: dict[str, list[dict]], tasks: tuple[str, ...], path: Path) -> None:
+    """BUDS success ± std against the number of demonstrations π^a trained on, a line per task (and its start)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=110)
+    demos: set[int] = set()
+    for task in tasks:
+        points = [p for p in curve.get(task, ()) if p["mean"] is not None]
+        if not points:
+            continue
+        demos |= {p["demos"] for p in points}
+        ax.errorbar(
+            [p["demos"] for p in points],
+            [100 * p["mean"] for p in points],
+            yerr=[100 * p["std"] for p in points],
+            marker="o",
+            capsize=3,
+            label=_title(task, points[0]["start"]),
+        )
+    ax.set_xscale("log")  # 5, 10, 20, 40: evenly spaced
+    ax.set_xticks(sorted(demos), [str(n) for n in sorted(demos)])
+    ax.minorticks_off()
+    ax.set_xlabel(r"demonstrations $\pi^a$ trained on (the first N of acting_40)")
+    ax.set_ylabel("task progress (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=7)
+    ax.set_title("buds reproduce: BUDS success against the number of demonstrations", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def demos_section(results: dict, tasks: tuple[str, ...]) -> str:
+    """The report's "BUDS success against the number of demonstrations" (``--demos``), or "" without a curve."""
+    curve = results.get("demos")
+    if not curve:
+        return ""
+    tables = "\n\n".join(f"### {_title(task)}\n{demos_table(curve[task])}" for task in tasks if task in curve)
+    tiny = (
+        " The tiny preset cuts each set to max(2, N // 10) demos, as it does every dataset."
+        if results["preset"] == "tiny"
+        else ""
+    )
+    return f"""## BUDS success against the number of demonstrations
+BUDS with π^a trained on the first N demonstrations of acting_40 (`--demos`; N = 20 is the `buds` row of Table 1,
+N = 40 the 40-Demo model of Table 2), on the training objects and the first start condition; every other part is
+the same. As in every dataset, about 10 % of the N demos (at least one from N = 2 on) are π^a's validation
+episodes, not trained on.{tiny}
+
+{tables}
+
+![demos](demos.png)
+
+"""
+
+
 def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> str:
     """Markdown: minutes of collection, training and evaluation per task (summed finished stages), and the total."""
     lines = ["| Task | Collection | Training | Evaluation | Total |", "|---|---|---|---|---|"]
@@ -183,10 +274,13 @@ def latency_table(rows: list[dict]) -> str:
 
 
 def write_report(out: Path, results: dict) -> None:
-    """``report.md`` and ``success.png`` in ``out`` from a ``results.json`` object."""
+    """``report.md`` and ``success.png`` (and ``demos.png`` with a ``"demos"`` curve) in ``out`` from a
+    ``results.json`` object."""
     rows = results["rows"]
     tasks = tuple(t for t in benchmark_tasks() if t in results["tasks"])
     bar_chart(rows, tasks, out / "success.png")
+    if results.get("demos"):
+        demos_chart(results["demos"], tasks, out / "demos.png")
     text = f"""# buds reproduce — preset `{results["preset"]}`
 
 Success is the fraction of the task completed (the paper's metric), mean ± std over the trials of each row, in %;
@@ -207,7 +301,7 @@ fʳ: the oracle's "restabilize needed"; πᵃ: the scripted expert); "—": not 
 
 {ablation_table(rows, tasks)}
 
-## Time
+{demos_section(results, tasks)}## Time
 This run took {results["wall_s"] / 60:.1f} min; stages finished by earlier runs were reused. Minutes per stage, each
 summed over the stage's finished parts whichever run made them (what one run from scratch takes):
 

@@ -6,7 +6,7 @@ Layout of the output folder::
     DIR/models/<task>/<model>/          (buds train run folders; metrics.json when complete)
     DIR/eval/<row>.json                 (one buds eval object per row)
     DIR/videos/<task>__<method>.mp4
-    DIR/report.md, DIR/results.json, DIR/success.png
+    DIR/report.md, DIR/results.json, DIR/success.png (+ DIR/demos.png with ``demos``)
 
 A rerun reuses every finished stage: a dataset with its ``.done`` marker, a model with its ``metrics.json``, an
 evaluation with its JSON. An unfinished dataset is recollected from scratch.
@@ -39,7 +39,7 @@ from buds.pipeline.items import (
     stage_items,
     train_items,
 )
-from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks
+from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks, check_demos, models_for
 from buds.pipeline.progress import PipelineProgress
 from buds.pipeline.subset import write_first_episodes
 from buds.pipeline.times import item_record
@@ -77,6 +77,10 @@ class ReproduceConfig:
         profile: after the run, profile a piece of each stage kind (``results.json``'s ``"profile"``).
         ray: a Ray cluster address (``buds.parallel``): collection episodes, evaluation trials and trainings
             run as its tasks; empty: this machine only, and nothing of Ray is imported.
+        demos: the data-efficiency curve: for each N (1 to 40, stored sorted), π^a trained on the first N demos
+            of acting_40 (``acting_<N>``; 20 and 40 are the ``acting`` and ``acting_40`` models) and a BUDS row
+            with it on the training objects (``buds-<N>demo``; 20 is the ``buds`` row), reported as success
+            against N. Empty: no curve.
     """
 
     tasks: tuple[str, ...] = (DEFAULT_TASK,)
@@ -95,6 +99,7 @@ class ReproduceConfig:
     device: str = "cpu"
     profile: bool = False
     ray: str = ""
+    demos: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -112,6 +117,7 @@ class ReproduceConfig:
             raise ConfigError(f"ReproduceConfig.device={self.device!r}; allowed: cpu, cuda, cuda:N")
         if self.trials is not None and self.trials < 1:
             raise ConfigError(f"ReproduceConfig.trials={self.trials} must be ≥ 1 (None: the preset's)")
+        object.__setattr__(self, "demos", check_demos(tuple(self.demos)))
         from buds.evaluation.methods import METHODS
 
         for m in self.only_methods:
@@ -160,7 +166,7 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
         path.unlink(missing_ok=True)
         progress.start(item)
         clock = Clock()
-        if item.kind == "subset":  # the first demos of acting_40: no collection of its own
+        if item.kind == "subset":  # the first demos of acting_40 (acting, acting_<N>): no collection of its own
             n = write_first_episodes(files["acting_40"], path, item.count)
             summary = {"items": n, "from": "acting_40"}
         else:
@@ -185,10 +191,8 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
 def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Path] | None = None) -> TrainJob:
     """The :class:`TrainJob` of a ``train`` item: its preset (tiny: quick's, cut to a few steps) and its dataset
     (``files[dataset]``, default the run's ``data/<task>/<dataset>.hdf5``)."""
-    from buds.pipeline.plan import MODELS
-
     preset = "quick" if config.preset == "tiny" else config.preset
-    kind, dataset = MODELS[item.name]
+    kind, dataset = models_for(item.task, config.only_methods, config.demos)[item.name]
     overrides = dict(config.overrides.get(kind, {}))
     if config.preset == "tiny":
         overrides = {
@@ -334,7 +338,7 @@ def stage_records(config: ReproduceConfig, items: list[StageItem], made: set[str
 
 
 def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
-    from buds.pipeline.report import write_report
+    from buds.pipeline.report import demo_curve, write_report
 
     items = stage_items(config)
     estimates = estimate_items(config, items)
@@ -364,6 +368,8 @@ def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
         "rows": rows,
         "stages": stage_records(config, items, progress.made, totals),
     }
+    if config.demos:
+        results["demos"] = demo_curve(rows, config.task_list, config.demos)
     if config.profile:
         from buds.pipeline.profile import profile_run
 
