@@ -38,6 +38,9 @@ def test_oracle_makes_three_good_cuts_without_teleporting(seed):
     result, trace, cuts = _episode("oracle", seed)
     assert result.progress >= 0.95, (result, cuts)
     assert result.restabilizations == 2
+    # Restab rollouts delay each of the task's restabilizes in turn: a count below the scripted one left f^r
+    # without a single positive frame of the second (Marker Cap: every third-cap grasp under the old hold).
+    assert CutVegetable().restabilizations == result.restabilizations
     assert trace["max_progress"] <= 1.0
     assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
 

@@ -37,6 +37,9 @@ def test_oracle_caps_all_three_without_teleporting(seed):
     result, trace = _episode("oracle", seed)
     assert result.progress >= 0.95, result
     assert result.restabilizations == 2
+    # Restab rollouts delay each of the task's restabilizes in turn: a count below the scripted one left f^r
+    # without a single positive frame of the second (Marker Cap: every third-cap grasp under the old hold).
+    assert MarkerCap().restabilizations == result.restabilizations
     assert trace["max_progress"] <= 1.0
     assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
 

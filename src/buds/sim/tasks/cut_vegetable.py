@@ -174,6 +174,7 @@ class CutVegetable(Task):
         table1_failures={"": (2, 4, 0, 3)},
         table2=((85.0, 13), (26.6, 26), (30.0, 33), (4, 6, 0, 6)),
     )
+    num_subtasks = N_CUTS  # two restabilizes between three cuts: restab rollouts delay each (f^r sees both)
     policy_cameras = ("wrist", "side")
     variants = ("train", "easy", "hard")
     max_steps = 300

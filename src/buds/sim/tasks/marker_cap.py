@@ -132,6 +132,7 @@ class MarkerCap(Task):
         table1_failures={"": (1, 2, 0, 0)},
         table2=((60.0, 14), (53.3, 39), (56.7, 39), (17, 1, 0, 0)),
     )
+    num_subtasks = N_MARKERS  # two restabilizes between three caps: restab rollouts delay each (f^r sees both)
     policy_cameras = ("overhead", "wrist")
     keypoint_min_width = 320  # 3.8 mm per overhead pixel: a marker is 14 mm wide
     variants = ("train", "easy", "hard")
