@@ -79,6 +79,22 @@ def test_oracle_contract():
     env.close()
 
 
+def test_a_cap_seen_through_the_stabilizers_arm_is_grasped_on_the_table():
+    """The overhead camera sees the stabilizer's arm (0.44 m up) at the third cap's pixel: the deprojected point moves
+    down the camera ray to the caps' height, and the actor grasps at the cap, not 40 cm above and beside it."""
+    from buds.runtime.sim_robot import SimRobot
+
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    obs, _ = env.reset(seed=0)
+    cap = env.task.cap_grasp_point(env.data, 2)
+    origin = env.camera(env.task.keypoint_camera).T_world_cam[:3, 3]
+    on_arm = origin + (0.44 - origin[2]) / (cap[2] - origin[2]) * (cap - origin)  # the same pixel, 0.44 m up
+    point = SimRobot(env, obs).grasp_point(on_arm, "actor")
+    assert np.linalg.norm(point[:2] - cap[:2]) < 0.002 and point[2] < 0.03
+    assert np.allclose(SimRobot(env, obs).grasp_point(cap, "actor")[:2], cap[:2])  # a point on the cap stays
+    env.close()
+
+
 def test_variants_differ_in_dynamics_and_look():
     specs = [VARIANTS[v] for v in MarkerCap.variants]
     for field in ("length", "radius", "mass", "friction", "fit_force", "body_rgba"):

@@ -364,6 +364,12 @@ class MarkerCap(Task):
         point[2] = max(point[2], stab_z if role == "stabilizer" else cap_z)
         return point
 
+    def seen_surface_z(self, role: str) -> float | None:
+        """Markers and caps lie on the table, their tops a barrel's width above it. The stabilizer holding the third
+        marker covers the third cap from the overhead camera: f^g finds the cap's pixel, whose depth is the arm's
+        (0.44 m up), and the point moves down the camera ray to the caps."""
+        return 2.0 * VARIANTS["train"].radius
+
     def _held_index(self, env: Scene, arm: str, names: list[str]) -> int | None:
         for k, name in enumerate(names):
             if name in env.grasp.held[arm]:
