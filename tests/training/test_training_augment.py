@@ -2,7 +2,7 @@
 
 import torch
 
-from buds.training.augment import AugmentConfig, augment
+from buds.training.augment import AugmentConfig, augment, random_shift
 
 
 def _blobs(b, h=48, w=64):
@@ -53,3 +53,21 @@ def test_identity_config_changes_nothing():
     out, moved = augment(images, kp, torch.Generator().manual_seed(0), none)
     assert torch.allclose(moved, kp)
     assert (out - images).abs().max() < 1.0
+
+
+def test_random_shift_moves_a_whole_window_by_at_most_pad_pixels():
+    g = torch.Generator().manual_seed(0)
+    images = torch.arange(2 * 3 * 3 * 16 * 20, dtype=torch.float32).view(2, 3, 3, 16, 20)
+    assert random_shift(images, 0, g) is images
+    out = random_shift(images, 2, g)
+    assert out.shape == images.shape
+    for b in range(2):
+        # The interior of every frame is the original moved by one (dx, dy) in [-2, 2], the same for all T frames.
+        found = [
+            (dx, dy)
+            for dx in range(-2, 3)
+            for dy in range(-2, 3)
+            if torch.equal(out[b, :, :, 2:-2, 2:-2], images[b, :, :, 2 + dy : 14 + dy, 2 + dx : 18 + dx])
+        ]
+        assert len(found) == 1, found
+    assert not torch.equal(out, images)  # seed 0 moves at least one window

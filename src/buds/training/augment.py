@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import kornia
 import torch
+import torch.nn.functional as F
 
 from buds.errors import ConfigError
 
@@ -141,4 +142,15 @@ def augment(
     return out, (m.to(keypoints) @ kp[:, :, None])[:, :2, 0]
 
 
-__all__ = ["AugmentConfig", "affine_matrices", "augment"]
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Shift each sequence of images (B, T, 3, H, W) by up to ``pad`` pixels each way, one shift per sequence (DrQ's
+    pad-and-crop, with the border pixels repeated): the policy's image augmentation."""
+    if pad <= 0:
+        return images
+    b, t, c, h, w = images.shape
+    padded = F.pad(images.flatten(0, 1), (pad, pad, pad, pad), mode="replicate").view(b, t, c, h + 2 * pad, w + 2 * pad)
+    dx, dy = torch.randint(0, 2 * pad + 1, (2, b), generator=generator, device=generator.device).cpu().tolist()
+    return torch.stack([padded[i, :, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(b)])
+
+
+__all__ = ["AugmentConfig", "affine_matrices", "augment", "random_shift"]

@@ -10,6 +10,7 @@ import torch
 
 from buds.models.bc_rnn import BCRNN, BCRNNConfig
 from buds.policy.bc_rnn import BCRNNPolicy
+from buds.training.augment import random_shift
 from buds.training.config import POLICY_KINDS, PRESET_VALUES, BCTrainConfig
 from buds.training.datasets import Repeat, SequenceWindows
 from buds.training.loop import TrainResult, fit, seeded_init
@@ -45,9 +46,10 @@ def run(config: BCTrainConfig) -> TrainResult:
     train_set = Repeat(base, length)
     valid_set = SequenceWindows(data.valid, cameras, proprio_keys, config.seq_len, arch.image_size)
 
-    def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
+    def prepare(batch: dict, device: torch.device, g: torch.Generator | None) -> dict:
+        shift = config.image_shift_px if g is not None else 0  # validation batches come without a generator
         return {
-            "images": {c: v.to(device).float() for c, v in batch["images"].items()},
+            "images": {c: random_shift(v.to(device).float(), shift, g) for c, v in batch["images"].items()},
             "proprio": batch["proprio"].to(device),
             "actions": batch["actions"].to(device),
             "mask": batch["mask"].to(device),

@@ -21,6 +21,7 @@ import torch
 from buds.errors import ConfigError
 from buds.models.chunk import ChunkConfig, ChunkNet
 from buds.policy.chunk import ChunkPolicy
+from buds.training.augment import random_shift
 from buds.training.config import POLICY_KINDS, PRESET_VALUES, PRESETS, PolicyTrainConfig, check_range
 from buds.training.datasets import Repeat, SequenceWindows
 from buds.training.loop import TrainResult, fit, seeded_init
@@ -124,8 +125,11 @@ def run(config: ChunkTrainConfig) -> TrainResult:
     valid_set = ChunkWindows(data.valid, data.cameras, data.proprio_keys, config.chunk_size, arch.image_size)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator | None) -> dict:
+        shift = config.image_shift_px if g is not None else 0  # validation batches come without a generator
         return {
-            "images": {c: v.to(device).float() for c, v in batch["images"].items()},
+            "images": {
+                c: random_shift(v.to(device).float()[:, None], shift, g)[:, 0] for c, v in batch["images"].items()
+            },
             "proprio": batch["proprio"].to(device),
             "actions": batch["actions"].to(device),
             "mask": batch["mask"].to(device),

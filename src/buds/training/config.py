@@ -162,6 +162,7 @@ class PolicyTrainConfig(TrainConfig):
     proprio_keys: tuple[str, ...] = ()
     steps_per_epoch: int = 100
     encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (quick: thinner)
+    image_shift_px: int = 0  # random shift of each training window's images by up to this many pixels (0: none)
 
     def __post_init__(self):
         super().__post_init__()
@@ -177,6 +178,7 @@ class PolicyTrainConfig(TrainConfig):
             raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
         check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
         check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
+        check_range(name, "image_shift_px", self.image_shift_px, 0, min(self.image_size) // 4)
 
 
 @dataclass(frozen=True)
