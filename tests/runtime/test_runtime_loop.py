@@ -139,6 +139,8 @@ def test_failed_holds_give_up():
     robot.hold_succeeds = False
     log = StabilizeActLoop(robot, Components(acting=FakePolicy(), keypoint=FakePoint(CENTRE))).run()
     assert log.final_state == "failed" and "hold failed 2 times" in log.reason
+    # Between the two tries the empty stabilizer leaves the keypoint camera's view (once, before f^k looks again).
+    assert robot.views_cleared == ["stabilizer"] and len(robot.holds) == 2
 
 
 def test_missing_grasp_model_fails_cleanly():

@@ -147,7 +147,8 @@ class LoopConfig:
         reset_after_restab: reset π^a after each restabilize (a fresh acting segment, as the demos are). The
             scripted expert of the ``oracle`` method tracks sim state across a restabilize and keeps its state.
         clear_view: before f^g looks, move the empty-handed actor out of the keypoint camera's view; when
-            restabilizing, release first, move the stabilizer out of view, then let f^k look. An arm that has just
+            restabilizing, release first, move the stabilizer out of view, then let f^k look; after a failed hold,
+            move the empty stabilizer out of view before f^k looks again. An arm that has just
             let go hovers over the scene and occludes the next point, whose depth would then be the arm's (a
             restabilizing stabilizer sees its own gripper). Without it, f^k looks while the old hold is kept.
             Oracle points need no image.
@@ -375,6 +376,8 @@ class StabilizeActLoop:
             reason = f"stabilizer hold failed {self._stab_tries} times: {result.reason}"
             self._end(LoopState.FAILED, reason, EndCause.HOLD_FAILED)
         else:
+            if self.config.clear_view:  # f^k looks again at the scene, not at the empty gripper hovering over it
+                self.robot.clear_view("stabilizer")
             self.state = LoopState.PREDICT_KEYPOINT
 
     def _drive_stabilizer(self) -> None:
