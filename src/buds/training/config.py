@@ -234,6 +234,9 @@ POLICY_PRESETS: dict[str, dict] = {
         steps_per_epoch=20,
         grad_clip=1.0,
         encoder_width=0.25,
+        # Marker Cap, π^a with oracle f^r, 10 trials: 13.3 % without, 36.7 % with the shift and the demos' off-axis
+        # approach (docs/learning.md); the 64x48 images were memorised (train loss 1e-4, validation 0.05) without it.
+        image_shift_px=4,
         proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
     ),
 }

@@ -414,7 +414,14 @@ class MarkerCapExpert(ActorExpert):
     limit: the fit tolerates 3 mm, so noise at the action limit's scale would make every demonstration fail.
     Closed loop on the marker's and cap's current poses; the push asks for at most 4 mm beyond where the cap is,
     so a blocked cap meets a bounded force (≈ 35 N) rather than a runaway target.
+
+    A noisy expert (the demonstrations) also aims its approach off the axis, by up to :data:`AIM_OFF_M` (across,
+    and above), drawn per segment, and lines up before it pushes. Without it every demo arrived within 0.5 mm of
+    the axis, so π^a never saw how to line up: its own approach ended 4–5 mm off and the cap jammed on the
+    shoulder. The clean expert (the oracle method) aims at the axis.
     """
+
+    AIM_OFF_M = (0.005, 0.003)  # noisy expert: approach aim off the axis, at most (across in y, above in z)
 
     APPROACH_SPEED_M = 0.006  # per control step
     INSERT_SPEED_M = 0.0012
@@ -425,6 +432,10 @@ class MarkerCapExpert(ActorExpert):
     def reset(self, env: Scene) -> None:
         self.phase = 0
         self._start: np.ndarray | None = None
+        self._aim = np.zeros(3)
+        if self.noise > 0:
+            across, above = self.AIM_OFF_M
+            self._aim = np.array([0.0, self.rng.uniform(-across, across), self.rng.uniform(0.0, above)])
 
     def action(self, env: Scene) -> np.ndarray:
         task: MarkerCap = env.task  # type: ignore[assignment]
@@ -439,7 +450,7 @@ class MarkerCapExpert(ActorExpert):
         lift = np.array([0.0, 0.0, self.LIFT_M])
         if self._start is None:
             self._start = mouth + lift
-        pre = tip + self.PRE_INSERT_M * axis
+        pre = tip + self.PRE_INSERT_M * axis + self._aim
         while self.phase < 3:
             goal = (self._start, pre + lift, pre)[self.phase]
             if np.linalg.norm(goal - mouth) >= 0.002:
