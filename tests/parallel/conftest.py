@@ -25,6 +25,9 @@ import pytest
 
 HERE = Path(__file__).parent
 TASK_MODULE = "dying_task"
+# One token for every cluster of this test session: the Ray driver keeps the first token it read for the life of
+# the process, so a second module's cluster made with a new token refused it (InvalidAuthToken).
+SESSION_TOKEN = secrets.token_hex(32)
 
 
 @dataclass
@@ -73,7 +76,7 @@ def ray_cluster():
     temp = Path(tempfile.mkdtemp(prefix="buds-ray-", dir="/tmp"))
     marker = temp / "died"
     saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_USAGE_STATS_ENABLED")}
-    os.environ.update(RAY_AUTH_TOKEN=secrets.token_hex(32), RAY_USAGE_STATS_ENABLED="0")  # this process: the driver
+    os.environ.update(RAY_AUTH_TOKEN=SESSION_TOKEN, RAY_USAGE_STATS_ENABLED="0")  # this process: the driver
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
     env.update(BUDS_TASK_MODULES=TASK_MODULE, BUDS_TEST_DIE_MARKER=str(marker))  # the cluster's workers only
     env.setdefault("MUJOCO_GL", "egl")
