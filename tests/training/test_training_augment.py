@@ -58,7 +58,7 @@ def test_identity_config_changes_nothing():
 def test_random_shift_moves_a_whole_window_by_at_most_pad_pixels():
     g = torch.Generator().manual_seed(0)
     images = torch.arange(2 * 3 * 3 * 16 * 20, dtype=torch.float32).view(2, 3, 3, 16, 20)
-    assert random_shift(images, 0, g) is images
+    assert random_shift(images, 0, g) is images and random_shift(images, 2, None) is images  # validation
     out = random_shift(images, 2, g)
     assert out.shape == images.shape
     for b in range(2):

@@ -142,10 +142,11 @@ def augment(
     return out, (m.to(keypoints) @ kp[:, :, None])[:, :2, 0]
 
 
-def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | None) -> torch.Tensor:
     """Shift each sequence of images (B, T, 3, H, W) by up to ``pad`` pixels each way, one shift per sequence (DrQ's
-    pad-and-crop, with the border pixels repeated): the policy's image augmentation."""
-    if pad <= 0:
+    pad-and-crop, with the border pixels repeated): the policy's image augmentation. ``pad`` 0 or no ``generator``
+    (a validation batch) returns the images unchanged."""
+    if pad <= 0 or generator is None:
         return images
     b, t, c, h, w = images.shape
     padded = F.pad(images.flatten(0, 1), (pad, pad, pad, pad), mode="replicate").view(b, t, c, h + 2 * pad, w + 2 * pad)

@@ -47,9 +47,10 @@ def run(config: BCTrainConfig) -> TrainResult:
     valid_set = SequenceWindows(data.valid, cameras, proprio_keys, config.seq_len, arch.image_size)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator | None) -> dict:
-        shift = config.image_shift_px if g is not None else 0  # validation batches come without a generator
         return {
-            "images": {c: random_shift(v.to(device).float(), shift, g) for c, v in batch["images"].items()},
+            "images": {
+                c: random_shift(v.to(device).float(), config.image_shift_px, g) for c, v in batch["images"].items()
+            },
             "proprio": batch["proprio"].to(device),
             "actions": batch["actions"].to(device),
             "mask": batch["mask"].to(device),

@@ -125,10 +125,10 @@ def run(config: ChunkTrainConfig) -> TrainResult:
     valid_set = ChunkWindows(data.valid, data.cameras, data.proprio_keys, config.chunk_size, arch.image_size)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator | None) -> dict:
-        shift = config.image_shift_px if g is not None else 0  # validation batches come without a generator
         return {
             "images": {
-                c: random_shift(v.to(device).float()[:, None], shift, g)[:, 0] for c, v in batch["images"].items()
+                c: random_shift(v.to(device).float()[:, None], config.image_shift_px, g)[:, 0]
+                for c, v in batch["images"].items()
             },
             "proprio": batch["proprio"].to(device),
             "actions": batch["actions"].to(device),
