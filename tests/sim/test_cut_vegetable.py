@@ -94,3 +94,28 @@ def test_oracle_points_and_region():
     u, v = o.stabilize_point_px
     assert 0 <= u < env.width and 0 <= v < env.height
     env.close()
+
+
+def test_twist_is_measured_between_the_cut_and_the_hold():
+    """The free end beyond the hold flicking sideways (a pad's edge slipping off a slice) is not a twist of the cut."""
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=1)
+    task: CutVegetable = env.task
+    ref = env.data.xpos[task._body].copy()
+    task._ref = ref
+    gap = 7
+    flicked = ref.copy()
+    flicked[13:, 1] -= 0.0018  # what seed 1 showed for one control step: slices 13.. moved 1.8 mm, 9..12 stayed
+    task._held_slices = [12]
+    motion, twist = task._disturbance(flicked, gap)
+    assert motion < 1e-9 and twist < 1e-9
+    task._held_slices = []  # no hold: the same vegetable did turn next to the cut
+    _, twist = task._disturbance(flicked, gap)
+    assert twist > np.deg2rad(2.5)
+    # A hold right next to the cut still measures along 1.5 cm: a 0.3 mm wobble of one slice is not a 3° twist.
+    task._held_slices = [10]
+    wobbled = ref.copy()
+    wobbled[10, 1] += 0.0003
+    _, twist = task._disturbance(wobbled, gap)
+    assert twist < np.deg2rad(1.5)
+    env.close()

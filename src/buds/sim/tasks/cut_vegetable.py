@@ -25,6 +25,7 @@ N_CUTS = 3
 PIECE_RANGE_M = (0.01, 0.04)  # the paper's good piece length
 MAX_CUT_MOTION_M = 0.0015  # the vegetable next to the cut may move this much during a cut
 MAX_CUT_TWIST_RAD = np.deg2rad(2.5)
+MIN_TWIST_SLICES = 3  # the twist is measured along at least 1.5 cm of vegetable (where there is that much)
 MAX_DRAG_N = 3.0  # cap of the cutting resistance
 GRASP_FORCE_N = 20.0  # the stabilizer's squeeze on the vegetable
 BOARD_CENTRE = np.array([0.0, 0.55])
@@ -164,7 +165,8 @@ class CutVegetable(Task):
     | progress | good cuts / 3 (of the first three cuts) |
 
     A cut is good when the piece it cuts off is 1–4 cm long and the vegetable next to the cut moved less than
-    1.5 mm and turned less than 2.5° while the blade went through. Success: three good cuts.
+    1.5 mm and turned less than 2.5° while the blade went through (the turn of the vegetable between the cut and
+    the hold, along at least 1.5 cm: see :meth:`_disturbance`). Success: three good cuts.
     """
 
     title = "Cut Vegetable"
@@ -280,6 +282,7 @@ class CutVegetable(Task):
 
     def bind(self, model: mujoco.MjModel) -> None:
         self._body = np.array([model.body(f"veg/{i}").id for i in range(self.n_bodies)])
+        self._slice_index = {f"veg/{i}": i for i in range(self.n_bodies)}
         self._qadr = np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in self._body])
         self._flesh = np.array([model.equality(f"veg/flesh{i}").id for i in range(self.n_bodies - 1)])
         self._tip = model.site("knife_tip").id
@@ -310,6 +313,7 @@ class CutVegetable(Task):
         self._worst = (0.0, 0.0)  # largest motion (m) and twist (rad) of the vegetable during this cut
         self._prev_tip = env.data.site_xpos[self._tip].copy()
         self._dragging = False
+        self._held_slices: list[int] = []  # slices in the stabilizer's grasp
 
     needs_substep = True
 
@@ -368,10 +372,12 @@ class CutVegetable(Task):
 
     def on_control_step(self, env: Scene) -> None:
         d = env.data
-        held = bool(env.grasp.held[self.stabilizer_arm])
+        held_names = env.grasp.held[self.stabilizer_arm]
+        held = bool(held_names)
         if held and not self._was_held:
             self._hold_epoch = len(self._cuts)
         self._was_held = held
+        self._held_slices = [self._slice_index[n] for n in held_names if n in self._slice_index]
         tip = d.site_xpos[self._tip]
         hit = self._blade_in_flesh(d, tip)
         if hit is None:
@@ -398,10 +404,22 @@ class CutVegetable(Task):
         self._cuts.append((gap, bool(good), motion, twist))
 
     def _disturbance(self, pos: np.ndarray, gap: int) -> tuple[float, float]:
-        """How far the remaining vegetable next to ``gap`` moved (m) and turned (rad) since the blade entered."""
+        """How far the remaining vegetable next to ``gap`` moved (m) and turned (rad) since the blade entered.
+
+        The turn is that of the line from 5–10 mm beyond the cut to 3 cm further on, or to the nearest held slice
+        when the hold is closer (but at least 1.5 cm on, where the vegetable goes on that far): the vegetable
+        between the cut and the hold is what the blade twists. What lies beyond the hold is not part of the cut;
+        there a pad's edge slipping off the next 1 g slice can flick the free end by ~2 mm for one step, which
+        measured as a 4° "twist" of a cut held 1.4 cm away. A line shorter than 1.5 cm turns several degrees on
+        a 0.3 mm wobble of one slice.
+        """
         ref = self._ref
-        near = min(gap + 2, self.n_bodies - 1)  # the remaining side, 5–10 mm from the cut
-        far = min(gap + 8, N_FINE - 1)  # and up to 3 cm further on: the twist is the turn of the line between
+        last = self.n_bodies - 1
+        near = min(gap + 2, last)  # the remaining side, 5–10 mm from the cut
+        far = min(gap + 8, last)
+        beyond = [k for k in self._held_slices if k > near]
+        if beyond:
+            far = min(far, max(min(beyond), near + MIN_TWIST_SLICES))
         motion = float(np.linalg.norm(pos[near, :2] - ref[near, :2]))
         if far <= near:
             return motion, 0.0
