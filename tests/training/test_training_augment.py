@@ -1,8 +1,13 @@
 """Augmentations keep keypoints on their pixel and draw only from the generator they are given."""
 
+import dataclasses
+
+import pytest
 import torch
 
-from buds.training.augment import AugmentConfig, augment, random_shift
+from buds.errors import UnknownNameError
+from buds.training.augment import STRONG_COLOUR, AugmentConfig, augment, colour_config, random_shift, strong_colour
+from buds.training.config import KeypointTrainConfig
 
 
 def _blobs(b, h=48, w=64):
@@ -53,6 +58,65 @@ def test_identity_config_changes_nothing():
     out, moved = augment(images, kp, torch.Generator().manual_seed(0), none)
     assert torch.allclose(moved, kp)
     assert (out - images).abs().max() < 1.0
+
+
+_IDENTITY_GEOMETRY = dict(scale=(1, 1), translate_fraction=(0, 0), rotate_deg=(0, 0), shear_deg=(0, 0))
+
+
+def _red(b=64, h=24, w=32):
+    images = torch.zeros(b, 3, h, w)
+    images[:, 0] = 200.0
+    images[:, :, 8:16, 10:20] = torch.tensor([20.0, 20.0, 20.0]).view(1, 3, 1, 1)  # a dark patch: texture
+    return images
+
+
+def test_strong_colour_moves_keypoints_exactly_as_the_paper_augmentation():
+    """Colour draws come after the warp: the same seed gives the same geometry, so the labels stay right."""
+    images, kp = _blobs(8)
+    _, paper_kp = augment(images, kp, torch.Generator().manual_seed(5), colour_config("paper"))
+    _, strong_kp = augment(images, kp, torch.Generator().manual_seed(5), colour_config("strong"))
+    assert torch.equal(paper_kp, strong_kp)
+
+
+def test_strong_colour_makes_a_red_object_any_colour_and_the_paper_table_does_not():
+    images = _red()
+    dominant = {}
+    for name in ("paper", "strong"):
+        out, _ = augment(images, None, torch.Generator().manual_seed(1), colour_config(name))
+        background = out[:, :, :4, :4].mean((2, 3))  # (B, 3) colour of the red part
+        dominant[name] = background.argmax(1)
+    assert (dominant["paper"] == 0).all()
+    shares = torch.bincount(dominant["strong"], minlength=3).float() / len(images)
+    assert shares.min() > 0.1, shares  # red, green and blue each lead in a fair share of images
+
+
+def test_each_strong_colour_operation_keeps_brightness_in_range_and_changes_colour():
+    images = _red(16)
+    for field in ("channel_shuffle_probability", "grayscale_probability", "random_conv_probability"):
+        config = dataclasses.replace(AugmentConfig(), **{field: 1.0})
+        out = strong_colour(images, config, torch.Generator().manual_seed(2))
+        assert out.shape == images.shape and out.min() >= 0 and out.max() <= 255
+        changed = ((out - images).abs().amax((1, 2, 3)) > 10).float().mean()
+        # A shuffle keeps red first in 2 of its 6 orders; the others change every image.
+        assert changed >= (0.5 if field == "channel_shuffle_probability" else 1.0), (field, changed)
+        if field == "random_conv_probability":  # rescaled to the image's own mean (less what clamping at 0 cuts)
+            assert torch.allclose(out.mean((1, 2, 3)), images.mean((1, 2, 3)), atol=25)
+    untouched = strong_colour(images, AugmentConfig(), torch.Generator().manual_seed(2))
+    assert torch.equal(untouched, images)
+
+
+def test_strong_colour_is_off_in_the_paper_table_and_named_in_the_config():
+    assert colour_config("paper") == AugmentConfig()
+    assert colour_config("strong") == STRONG_COLOUR
+    with pytest.raises(UnknownNameError, match="strong"):
+        colour_config("vivid")
+    with pytest.raises(UnknownNameError, match="colour_augment"):
+        KeypointTrainConfig(kind="keypoint", data="x.hdf5", out="o", colour_augment="vivid")
+    geometry_only = AugmentConfig(**_IDENTITY_GEOMETRY)
+    images, kp = _blobs(4)
+    a, _ = augment(images, kp, torch.Generator().manual_seed(0), geometry_only)
+    b, _ = augment(images, kp, torch.Generator().manual_seed(0), dataclasses.replace(geometry_only, hue_shift=(0, 0)))
+    assert torch.equal(a, b)
 
 
 def test_random_shift_moves_a_whole_window_by_at_most_pad_pixels():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from buds.cli.options import count, folder, nonnegative
-from buds.training.config import KINDS, PRESETS
+from buds.training.config import COLOUR_AUGMENTS, KINDS, PRESETS
 
 NAME = "train"
 HELP = "train a keypoint, grasp, restab, acting, bc-stabilizer or monolithic model"
@@ -28,10 +28,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=count, help="override the preset's batch size")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     parser.add_argument("--pretrained", default="", help="torchvision ResNet weights file for the backbone")
+    parser.add_argument(
+        "--colour-augment",
+        choices=COLOUR_AUGMENTS,
+        default=None,
+        help="for keypoint, grasp, restab: paper (the appendix table) or strong (plus the whole hue circle, channel "
+        "shuffles, grey and random convolutions, for unseen objects); default: the preset's",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
 def main(args: argparse.Namespace) -> int:
+    from buds.errors import ConfigError
     from buds.training import preset_config, run
 
     overrides = dict(
@@ -49,6 +57,10 @@ def main(args: argparse.Namespace) -> int:
         overrides["batch_size"] = args.batch_size
     if args.policy is not None:
         overrides["policy"] = args.policy
+    if args.colour_augment is not None:
+        if args.kind not in ("keypoint", "grasp", "restab"):
+            raise ConfigError(f"--colour-augment is for the image models (keypoint, grasp, restab), not {args.kind}")
+        overrides["colour_augment"] = args.colour_augment
     result = run(preset_config(args.kind, args.preset, **overrides))
     if result.metrics:
         print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))

@@ -8,7 +8,7 @@ Three sources, best first (each estimate says which):
 - ``previous run``: a like item (the same collection kind, model or method) finished in the output folder; its
   rate per item, per model or per trial. Training rates are used only when that run had the same preset.
 - ``built-in``: :data:`COLLECT_S_PER_ITEM`, :data:`TRAIN_S` and :data:`EVAL_S_PER_TRIAL`, measured on this
-  project's 2-core machine on Marker Cap (``make demo`` on a fresh clone, alone on the cores). Other tasks
+  project's 2-core machine, mostly on Marker Cap (each table says where its figures come from). Other tasks
   differ: Jacket Zip's cloth makes its collection and evaluation 2 to 5 times slower.
 """
 
@@ -26,27 +26,30 @@ from buds.pipeline.times import item_record
 if TYPE_CHECKING:
     from buds.pipeline.reproduce import ReproduceConfig
 
-# Collection seconds per item (demo, image, rollout) by collection kind; 160x120 images.
+# Collection seconds per item (demo, image, rollout) by collection kind: CPU seconds of the Marker Cap collections
+# of issue 11's third pass (1 process; the keypoint camera renders 320x240 since then).
 COLLECT_S_PER_ITEM = {
-    "acting": 1.9,
+    "acting": 3.0,
     "bimanual": 5.0,
-    "grasp": 0.56,
-    "keypoint": 0.47,
-    "restab": 5.4,
+    "grasp": 0.96,
+    "keypoint": 0.94,
+    "restab": 7.3,
     "stabilizer": 1.8,
     "subset": 0.05,
 }
-# Training seconds per model folder, by reproduce preset (quick: on torch's 2 threads, one model at a time, alone on
-# the cores; one thread was not timed alone). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
+# Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
+# ``--train-threads``) of the third pass's Marker Cap models and the Cut Vegetable π^a; keypoint and grasp doubled
+# for their 16 epochs since; acting_40, bc_stabilizer and monolithic scaled from older 2-thread times by the acting
+# model's ratio (not re-measured). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
-        "keypoint": 106.0,
-        "grasp": 116.0,
-        "restab": 103.0,
-        "acting": 395.0,
-        "acting_40": 481.0,
-        "bc_stabilizer": 132.0,
-        "monolithic": 292.0,
+        "keypoint": 700.0,
+        "grasp": 675.0,
+        "restab": 615.0,
+        "acting": 727.0,
+        "acting_40": 885.0,
+        "bc_stabilizer": 243.0,
+        "monolithic": 537.0,
     },
     "tiny": {  # one thread, one after another, on the shared cores (benchmarks/bench_train_jobs.py)
         "keypoint": 4.0,

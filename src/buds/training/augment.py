@@ -1,5 +1,10 @@
 """The paper's image augmentations (appendix table, imgaug originally), batched with kornia, keypoint-aware.
 
+Beyond the paper's table, :data:`STRONG_COLOUR` adds colour changes far larger than a scene's lighting makes (the
+whole hue circle, channel shuffles, grey, random colour-mixing convolutions): a point model trained with them cannot
+lean on an object's colour and must find the point by shape and layout, which is what an unseen object shares with
+the seen one (``ImageTrainConfig.colour_augment``; the paper's ImageNet-initialized network needed none of it).
+
 Images are float (B, 3, H, W) on the 0-255 scale; keypoints (B, 2) are (u, v) pixels with the origin at the
 top-left pixel's corner. Every random draw comes from the ``torch.Generator`` passed in; nothing global.
 """
@@ -12,7 +17,8 @@ import kornia
 import torch
 import torch.nn.functional as F
 
-from buds.errors import ConfigError
+from buds.errors import ConfigError, UnknownNameError
+from buds.training.config import COLOUR_AUGMENTS
 
 Range = tuple[float, float]
 
@@ -33,6 +39,13 @@ class AugmentConfig:
     shear_deg: Range = (-8.0, 8.0)  # along u, as imgaug's single shear value
     cval: Range = (0.0, 20.0)  # fill value where the warp leaves the image ("constant" mode)
     edge_probability: float = 0.5  # share of images filled by repeating the edge instead ("edge" mode)
+    # Not in the paper (0: off); see STRONG_COLOUR.
+    hue_shift: Range = (0.0, 0.0)  # added to the hue, in turns of the colour circle
+    hue_field: float = 0.0  # amplitude (turns) of a smooth random hue change across the image: objects a few cm
+    # apart get different hues, so a model cannot match parts by colour (a cap to its marker)
+    channel_shuffle_probability: float = 0.0  # share of images whose R, G, B are permuted at random
+    grayscale_probability: float = 0.0  # share of images turned grey
+    random_conv_probability: float = 0.0  # share of images passed through a random 3x3 colour-mixing convolution
 
     def __post_init__(self):
         for name in (
@@ -51,8 +64,14 @@ class AugmentConfig:
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise ConfigError(f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper")
-        if not 0 <= self.edge_probability <= 1:
-            raise ConfigError(f"AugmentConfig.edge_probability={self.edge_probability}; allowed: [0, 1]")
+        if self.hue_shift[0] > self.hue_shift[1]:
+            raise ConfigError(f"AugmentConfig.hue_shift={self.hue_shift}; the lower bound must not exceed the upper")
+        if self.hue_field < 0:
+            raise ConfigError(f"AugmentConfig.hue_field={self.hue_field}; must be >= 0")
+        for name in ("edge_probability", "channel_shuffle_probability", "grayscale_probability",
+                     "random_conv_probability"):  # fmt: skip
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"AugmentConfig.{name}={getattr(self, name)}; allowed: [0, 1]")
         if self.blur_sigma[0] < 0 or self.noise_std[0] < 0 or self.scale[0] <= 0 or self.gamma_contrast[0] <= 0:
             raise ConfigError("AugmentConfig: blur_sigma, noise_std must be >= 0; scale, gamma_contrast > 0")
 
@@ -114,10 +133,76 @@ def photometric(images: torch.Tensor, config: AugmentConfig, g: torch.Generator)
     x = kornia.filters.gaussian_blur2d(x, (5, 5), torch.stack([sigma, sigma], -1))
     hsv = kornia.color.rgb_to_hsv(x / 255)
     sat = (hsv[:, 1:2] * per_image(config.multiply_saturation)).clamp(0, 1)
-    x = kornia.color.hsv_to_rgb(torch.cat([hsv[:, :1], sat, hsv[:, 2:]], 1)) * 255
+    hue = hsv[:, :1]
+    if tuple(config.hue_shift) != (0.0, 0.0):  # drawn only when on: the paper's augmentations keep their random stream
+        hue = torch.remainder(hue + 2 * torch.pi * per_image(config.hue_shift), 2 * torch.pi)
+    if config.hue_field > 0:
+        hue = torch.remainder(hue + 2 * torch.pi * config.hue_field * smooth_field(hue.shape, g), 2 * torch.pi)
+    x = kornia.color.hsv_to_rgb(torch.cat([hue, sat, hsv[:, 2:]], 1)) * 255
+    x = strong_colour(x, config, g)
     noise = torch.randn(x.shape, generator=g, device=g.device).to(x)
     x = x + noise * per_image(config.noise_std)
     return x.clamp(0, 255)
+
+
+def smooth_field(shape: torch.Size, g: torch.Generator, cells: tuple[int, int] = (4, 3)) -> torch.Tensor:
+    """A random field (B, 1, H, W) in [-1, 1], smooth over about a ``cells`` grid (bilinear from uniform knots)."""
+    b, _, h, w = shape
+    knots = torch.rand((b, 1, cells[1] + 1, cells[0] + 1), generator=g, device=g.device) * 2 - 1
+    return F.interpolate(knots, size=(h, w), mode="bilinear", align_corners=True)
+
+
+def strong_colour(images: torch.Tensor, config: AugmentConfig, g: torch.Generator) -> torch.Tensor:
+    """Channel shuffle, grey and random convolutions on (B, 3, H, W) in [0, 255], each on its share of images.
+
+    A random convolution (Lee et al. 2020, "Network Randomization") mixes the colours of each pixel's 3x3
+    neighbourhood with Gaussian weights; its output is rescaled to the image's own mean and spread, so what it
+    changes is colour and texture, not brightness.
+    """
+    b = images.shape[0]
+    x = images
+
+    def chosen(p: float) -> torch.Tensor:
+        return (torch.rand(b, generator=g, device=g.device) < p).to(x.device)
+
+    if config.channel_shuffle_probability > 0:
+        perm = torch.argsort(torch.rand((b, 3), generator=g, device=g.device), dim=1).to(x.device)
+        shuffled = torch.gather(x, 1, perm[:, :, None, None].expand_as(x))
+        x = torch.where(chosen(config.channel_shuffle_probability).view(b, 1, 1, 1), shuffled, x)
+    if config.grayscale_probability > 0:
+        grey = kornia.color.rgb_to_grayscale(x / 255).expand_as(x) * 255
+        x = torch.where(chosen(config.grayscale_probability).view(b, 1, 1, 1), grey, x)
+    if config.random_conv_probability > 0:
+        pick = chosen(config.random_conv_probability)
+        if pick.any():
+            n = int(pick.sum())
+            kernels = torch.randn((n * 3, 3, 3, 3), generator=g, device=g.device).to(x) / 27**0.5
+            sel = x[pick]
+            h, w = sel.shape[-2:]
+            padded = F.pad(sel, (1, 1, 1, 1), mode="replicate").reshape(1, n * 3, h + 2, w + 2)
+            y = F.conv2d(padded, kernels, groups=n).reshape(sel.shape)  # image i's 3 channels meet only its own kernels
+            dims = (1, 2, 3)
+            y = (y - y.mean(dims, keepdim=True)) / y.std(dims, keepdim=True).clamp(min=1e-3)
+            y = y * sel.std(dims, keepdim=True) + sel.mean(dims, keepdim=True)
+            x = x.clone()
+            x[pick] = y.clamp(0, 255)
+    return x
+
+
+STRONG_COLOUR = AugmentConfig(
+    hue_shift=(-0.5, 0.5),
+    channel_shuffle_probability=0.3,
+    grayscale_probability=0.05,
+    random_conv_probability=0.1,
+)
+_COLOUR = {"paper": AugmentConfig(), "strong": STRONG_COLOUR}
+
+
+def colour_config(name: str) -> AugmentConfig:
+    """The augmentation of ``ImageTrainConfig.colour_augment``: ``paper`` (the appendix table) or ``strong``."""
+    if name not in _COLOUR:
+        raise UnknownNameError("colour augmentation", name, COLOUR_AUGMENTS)
+    return _COLOUR[name]
 
 
 def augment(
@@ -154,4 +239,13 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | No
     return torch.stack([padded[i, :, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(b)])
 
 
-__all__ = ["AugmentConfig", "affine_matrices", "augment", "random_shift"]
+__all__ = [
+    "STRONG_COLOUR",
+    "AugmentConfig",
+    "affine_matrices",
+    "augment",
+    "colour_config",
+    "random_shift",
+    "smooth_field",
+    "strong_colour",
+]

@@ -23,6 +23,7 @@ KINDS = ("keypoint", "grasp", "restab", "acting", "bc-stabilizer", "monolithic")
 POLICY_KINDS = ("acting", "bc-stabilizer", "monolithic")  # roles a registered policy algorithm fills
 DEFAULT_POLICY = "bc_rnn"
 PRESETS = ("quick", "paper")
+COLOUR_AUGMENTS = ("paper", "strong")  # ImageTrainConfig.colour_augment: buds.training.augment.colour_config
 DEVICES = ("cpu", "cuda")
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -88,10 +89,13 @@ class ImageTrainConfig(TrainConfig):
     depth: int = 18
     image_size: tuple[int, int] = (128, 96)
     augment_factor: int = 10  # each epoch sees every image this many times, freshly augmented
+    colour_augment: str = "paper"  # "strong": the paper's table plus hue, channel shuffle, grey, random convolutions
 
     def __post_init__(self):
         super().__post_init__()
         name = type(self).__name__
+        if self.colour_augment not in COLOUR_AUGMENTS:
+            raise UnknownNameError("colour_augment", self.colour_augment, COLOUR_AUGMENTS)
         if self.depth not in (18, 34):
             raise ConfigError(f"{name}.depth={self.depth}; allowed: 18 or 34")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
@@ -245,10 +249,26 @@ _BC_QUICK = {**POLICY_PRESETS["quick"], "seq_len": 10, "rnn_hidden": 256, "rnn_l
 
 PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
-    # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap).
-    ("keypoint", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
+    # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap); strong
+    # colour augmentation and 16 epochs for unseen objects (Marker Cap hard, oracle π^a: 3.3 -> 36.7 %; with the
+    # paper's augmentation 16 epochs alone lost the point on 20 of 30 hard images; docs/learning.md).
+    ("keypoint", "quick"): {
+        **_IMAGE_QUICK,
+        "augment_factor": 10,
+        "refine_crop": 64,
+        "colour_augment": "strong",
+        "epochs": 16,
+    },
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
-    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
+    # quick: as f^k (held-out grasp points in region, Marker Cap seen / easy / hard: 0.57 / 0.33 / 0.50 -> 0.80 / 0.77
+    # / 0.73).
+    ("grasp", "quick"): {
+        **_IMAGE_QUICK,
+        "augment_factor": 10,
+        "refine_crop": 64,
+        "colour_augment": "strong",
+        "epochs": 16,
+    },
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,

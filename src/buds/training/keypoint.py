@@ -27,7 +27,7 @@ from buds.models.heatmap import (
     crop_origins,
     heatmap_peak,
 )
-from buds.training.augment import augment
+from buds.training.augment import augment, colour_config
 from buds.training.config import KeypointTrainConfig
 from buds.training.datasets import KeypointSamples, Repeat
 from buds.training.loop import TrainResult, fit, seeded_init
@@ -104,7 +104,7 @@ def _train_fine(config: KeypointTrainConfig, ks: KeypointSet, train_idx: np.ndar
         crops = torch.as_tensor(crop_images(images[i], origins, crop)).permute(0, 3, 1, 2).to(device).float()
         kp = torch.as_tensor(keypoints[i] - origins, dtype=torch.float32, device=device)
         if config.augment_factor:
-            crops, kp = augment(crops, kp, g)
+            crops, kp = augment(crops, kp, g, colour_config(config.colour_augment))
         return {"image": crops, "keypoint": kp}
 
     def objective(m: KeypointHeatmapNet, batch: dict) -> torch.Tensor:
@@ -132,7 +132,7 @@ def run(config: KeypointTrainConfig) -> TrainResult:
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
         images, kp = batch["image"].to(device).float(), batch["keypoint"].to(device)
         if config.augment_factor:
-            images, kp = augment(images, kp, g)
+            images, kp = augment(images, kp, g, colour_config(config.colour_augment))
         return {"image": images, "keypoint": kp}
 
     def objective(m: KeypointHeatmapNet, batch: dict) -> torch.Tensor:

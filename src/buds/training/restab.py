@@ -18,7 +18,7 @@ from buds.data.restab import read_restab_set
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
 from buds.models.classifier import ClassifierConfig, RestabClassifier
-from buds.training.augment import augment
+from buds.training.augment import augment, colour_config
 from buds.training.config import RestabTrainConfig
 from buds.training.datasets import Repeat, RestabSamples
 from buds.training.loop import TrainResult, fit, seeded_init
@@ -158,7 +158,9 @@ def run(config: RestabTrainConfig) -> TrainResult:
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
         images = batch["images"].to(device).float()  # (B, N_cam, 3, H, W)
         if config.augment_factor:
-            images = augment(images.flatten(0, 1), None, g)[0].reshape(images.shape)
+            images = augment(images.flatten(0, 1), None, g, colour_config(config.colour_augment))[0].reshape(
+                images.shape
+            )
         return {"images": images, "label": batch["label"].to(device)}
 
     def objective(m: RestabClassifier, batch: dict) -> torch.Tensor:
