@@ -260,15 +260,10 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
         "epochs": 16,
     },
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
-    # quick: as f^k (held-out grasp points in region, Marker Cap seen / easy / hard: 0.57 / 0.33 / 0.50 -> 0.80 / 0.77
-    # / 0.73).
-    ("grasp", "quick"): {
-        **_IMAGE_QUICK,
-        "augment_factor": 10,
-        "refine_crop": 64,
-        "colour_augment": "strong",
-        "epochs": 16,
-    },
+    # quick: not f^k's strong colour: it put more held-out grasp points in region (Marker Cap seen / easy / hard 0.57 /
+    # 0.33 / 0.50 -> 0.80 / 0.77 / 0.73) but gained nothing in closed loop (hard, oracle π^a: 36.7 -> 30.0 %, 20
+    # trials) at twice the training time (docs/learning.md).
+    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,
