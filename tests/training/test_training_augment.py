@@ -60,9 +60,6 @@ def test_identity_config_changes_nothing():
     assert (out - images).abs().max() < 1.0
 
 
-_IDENTITY_GEOMETRY = dict(scale=(1, 1), translate_fraction=(0, 0), rotate_deg=(0, 0), shear_deg=(0, 0))
-
-
 def _red(b=64, h=24, w=32):
     images = torch.zeros(b, 3, h, w)
     images[:, 0] = 200.0
@@ -112,11 +109,6 @@ def test_strong_colour_is_off_in_the_paper_table_and_named_in_the_config():
         colour_config("vivid")
     with pytest.raises(UnknownNameError, match="colour_augment"):
         KeypointTrainConfig(kind="keypoint", data="x.hdf5", out="o", colour_augment="vivid")
-    geometry_only = AugmentConfig(**_IDENTITY_GEOMETRY)
-    images, kp = _blobs(4)
-    a, _ = augment(images, kp, torch.Generator().manual_seed(0), geometry_only)
-    b, _ = augment(images, kp, torch.Generator().manual_seed(0), dataclasses.replace(geometry_only, hue_shift=(0, 0)))
-    assert torch.equal(a, b)
 
 
 def test_random_shift_moves_a_whole_window_by_at_most_pad_pixels():

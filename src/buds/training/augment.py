@@ -41,8 +41,6 @@ class AugmentConfig:
     edge_probability: float = 0.5  # share of images filled by repeating the edge instead ("edge" mode)
     # Not in the paper (0: off); see STRONG_COLOUR.
     hue_shift: Range = (0.0, 0.0)  # added to the hue, in turns of the colour circle
-    hue_field: float = 0.0  # amplitude (turns) of a smooth random hue change across the image: objects a few cm
-    # apart get different hues, so a model cannot match parts by colour (a cap to its marker)
     channel_shuffle_probability: float = 0.0  # share of images whose R, G, B are permuted at random
     grayscale_probability: float = 0.0  # share of images turned grey
     random_conv_probability: float = 0.0  # share of images passed through a random 3x3 colour-mixing convolution
@@ -60,14 +58,11 @@ class AugmentConfig:
             "rotate_deg",
             "shear_deg",
             "cval",
+            "hue_shift",
         ):
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise ConfigError(f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper")
-        if self.hue_shift[0] > self.hue_shift[1]:
-            raise ConfigError(f"AugmentConfig.hue_shift={self.hue_shift}; the lower bound must not exceed the upper")
-        if self.hue_field < 0:
-            raise ConfigError(f"AugmentConfig.hue_field={self.hue_field}; must be >= 0")
         for name in ("edge_probability", "channel_shuffle_probability", "grayscale_probability",
                      "random_conv_probability"):  # fmt: skip
             if not 0 <= getattr(self, name) <= 1:
@@ -136,20 +131,11 @@ def photometric(images: torch.Tensor, config: AugmentConfig, g: torch.Generator)
     hue = hsv[:, :1]
     if tuple(config.hue_shift) != (0.0, 0.0):  # drawn only when on: the paper's augmentations keep their random stream
         hue = torch.remainder(hue + 2 * torch.pi * per_image(config.hue_shift), 2 * torch.pi)
-    if config.hue_field > 0:
-        hue = torch.remainder(hue + 2 * torch.pi * config.hue_field * smooth_field(hue.shape, g), 2 * torch.pi)
     x = kornia.color.hsv_to_rgb(torch.cat([hue, sat, hsv[:, 2:]], 1)) * 255
     x = strong_colour(x, config, g)
     noise = torch.randn(x.shape, generator=g, device=g.device).to(x)
     x = x + noise * per_image(config.noise_std)
     return x.clamp(0, 255)
-
-
-def smooth_field(shape: torch.Size, g: torch.Generator, cells: tuple[int, int] = (4, 3)) -> torch.Tensor:
-    """A random field (B, 1, H, W) in [-1, 1], smooth over about a ``cells`` grid (bilinear from uniform knots)."""
-    b, _, h, w = shape
-    knots = torch.rand((b, 1, cells[1] + 1, cells[0] + 1), generator=g, device=g.device) * 2 - 1
-    return F.interpolate(knots, size=(h, w), mode="bilinear", align_corners=True)
 
 
 def strong_colour(images: torch.Tensor, config: AugmentConfig, g: torch.Generator) -> torch.Tensor:
@@ -246,6 +232,5 @@ __all__ = [
     "augment",
     "colour_config",
     "random_shift",
-    "smooth_field",
     "strong_colour",
 ]
