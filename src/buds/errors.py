@@ -54,3 +54,8 @@ class LockError(BudsError):
 
 class EvaluationError(BudsError):
     """An evaluation that could not finish (e.g. a worker process died); no partial result is written."""
+
+
+class SimulationError(BudsError):
+    """The physics went unstable (MuJoCo found a NaN, infinite or huge position, velocity or acceleration and reset
+    the simulation to its initial state): the episode cannot go on, and its result says nothing about the method."""

@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import buds  # noqa: F401  (registers the environments)
 from buds.cli.main import main as cli
-from buds.errors import BudsError, InvalidActionError
+from buds.errors import BudsError, InvalidActionError, SimulationError
 from buds.geometry.rotations import axis_angle_to_matrix, rotation_angle
 from buds.runtime.roles import Roles
 from buds.sim.arms import SimArms
@@ -153,6 +153,19 @@ def test_bad_action_raises_and_changes_nothing(box_env, bad):
     assert env.data.time == time_s and env.steps == steps
     for arm in env.arms:
         np.testing.assert_array_equal(env.arms[arm].target_pos, targets[arm])
+
+
+def test_unstable_physics_ends_the_episode_instead_of_a_silent_reset(box_env):
+    """MuJoCo resets the whole simulation on a huge velocity and goes on; the env must say so, not play on."""
+    env = box_env
+    env.step(np.zeros(env.action_space.shape, np.float32))
+    box_dof = env.model.jnt_dofadr[env.model.body_jntadr[env.model.body("box").id]]
+    env.data.qvel[box_dof] = 1e30
+    with pytest.raises(SimulationError, match="unstable.*BADQVEL"):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    env.reset(seed=0)  # a new episode starts clean
+    for _ in range(3):
+        env.step(np.zeros(env.action_space.shape, np.float32))
 
 
 def test_gymnasium_make_and_check_env_without_warnings():

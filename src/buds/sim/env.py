@@ -18,7 +18,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from buds.errors import ConfigError, InvalidActionError, UnknownNameError
+from buds.errors import ConfigError, InvalidActionError, SimulationError, UnknownNameError
 from buds.geometry.camera import CameraInfo
 from buds.geometry.rotations import matrix_to_quat, quat_near
 from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET
@@ -41,6 +41,8 @@ SUBSTEPS = int(round(1.0 / (workcell.CONTROL_HZ * workcell.TIMESTEP_S)))  # 50
 _QUAT_DOWN = matrix_to_quat(workcell.R_DOWN)  # observed quaternions keep this one's sign (no flips at w = 0)
 WAYPOINTS = 5  # IK waypoints along each control step's linear path
 _ACTION_HIGH = np.array([0.05] * 3 + [0.3] * 3 + [1.0], dtype=np.float32)
+# MuJoCo resets the simulation to its initial state when it raises one of these.
+_RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
 # Camera image sides (px). MuJoCo's offscreen framebuffer is limited by the GL driver (Mesa's EGL refuses sides
 # above 8192 with "Offscreen framebuffer is not complete"); 4096 leaves room on every driver and far exceeds the
 # paper's 640x480. Below 16 px no model input is left.
@@ -132,6 +134,7 @@ class BudsEnv(gym.Env):
         self._gripper_closed = {arm: False for arm in ARMS}
         self._closed = False
         self.steps = 0
+        self._unstable_seen = 0  # MuJoCo's count of simulation resets at the last check (_check_stable)
         self.action_space = gym.spaces.Box(-np.tile(_ACTION_HIGH, 2), np.tile(_ACTION_HIGH, 2), dtype=np.float32)
         spaces: dict[str, gym.Space] = {}
         for cam in self.cameras:
@@ -149,7 +152,8 @@ class BudsEnv(gym.Env):
         if self._closed:
             raise InvalidActionError("reset() after close(): this environment is closed; make a new one")
         super().reset(seed=seed)
-        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_resetData(self.model, self.data)  # also zeroes MuJoCo's warning counts
+        self._unstable_seen = 0
         self.grasp.reset(self.data)
         for arm in ARMS:
             self.arms[arm].reset()
@@ -289,6 +293,28 @@ class BudsEnv(gym.Env):
                 self.task.on_substep(self)
         else:
             mujoco.mj_step(self.model, self.data, nstep=n)
+        self._check_stable()
+
+    def _unstable_count(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in _RESET_WARNINGS)
+
+    def _check_stable(self) -> None:
+        """Raise :class:`~buds.errors.SimulationError` if MuJoCo reset the simulation since the last check.
+
+        On a NaN, infinite or huge qpos, qvel or qacc MuJoCo prints a warning, resets ``data`` to the model's
+        initial state and goes on: every object back at its XML pose, mid-episode. An episode after that is not
+        the episode any more, so it ends here, as an error of no part, instead of being scored.
+        """
+        count = self._unstable_count()
+        if count == self._unstable_seen:
+            return
+        self._unstable_seen = count
+        which = [mujoco.mjtWarning(w).name for w in _RESET_WARNINGS if self.data.warning[w].number]
+        dof = max(int(self.data.warning[w].lastinfo) for w in _RESET_WARNINGS)
+        raise SimulationError(
+            f"{self.task.name}: the physics went unstable at step {self.steps} ({', '.join(which)} at DOF {dof}); "
+            "MuJoCo reset the simulation, so this episode ends here"
+        )
 
     def _settle(self, n_steps: int) -> None:
         self._physics(n_steps)
