@@ -28,6 +28,37 @@ def test_oracle_on_probe_task_restabilizes_and_succeeds(tmp_path, method):
     assert (tmp_path / "v.mp4").stat().st_size > 0
 
 
+def test_the_keypoint_camera_renders_only_when_read_and_the_episode_is_the_same():
+    """oracle-pixels deprojects the keypoint camera's depth: rendered every step or only when f^k looks, the
+    episode is the same, step for step."""
+    logs = []
+    for cameras in (("overhead",), ()):
+        env = BudsEnv("probe_box", cameras=cameras, width=64, height=48)
+        trial = run_trial(env, load_method("oracle-pixels", None, env.task), seed=4)
+        env.close()
+        logs.append([(e.step, e.state, e.point_world, e.success) for e in trial.log.events])
+        assert trial.progress == pytest.approx(1.0) and trial.restabilizations == 1
+    assert logs[0] == logs[1]
+
+    env = BudsEnv("probe_box", cameras=(), width=64, height=48)
+    obs, _ = env.reset(seed=4)
+    robot = SimRobot(env, obs)
+    renders = []
+    render = env.render_camera
+    env.render_camera = lambda name, depth=True: renders.append(name) or render(name, depth)
+    seen = robot.observe()
+    assert {"overhead_rgb", "overhead_depth"} <= set(seen) and "overhead_rgb" not in obs
+    assert renders == []  # nothing rendered until read
+    rgb, depth = seen["overhead_rgb"], seen["overhead_depth"]
+    assert renders == ["overhead"]  # once for both
+    want_rgb, want_depth = render("overhead", True)
+    np.testing.assert_array_equal(rgb, want_rgb)
+    np.testing.assert_array_equal(depth, want_depth)
+    with pytest.raises(KeyError):
+        seen["side_rgb"]  # a camera neither observed nor on demand
+    env.close()
+
+
 def test_sim_adapter_annotations_and_refusal_off_the_table():
     env = BudsEnv("probe_box", cameras=("overhead",), width=64, height=48)
     obs, _ = env.reset(seed=3)

@@ -148,8 +148,10 @@ class Method:
         return self.name == "monolithic"
 
     def cameras(self) -> tuple[str, ...]:
-        """Cameras the environment must observe: the keypoint camera (with depth) and every model's cameras."""
-        cams = [self.task.keypoint_camera]
+        """Cameras the environment renders every step: those of the models that read every step (f^r, the
+        policies). The keypoint camera, which f^k and f^g read only when they look, is rendered then
+        (:class:`~buds.runtime.sim_robot.OnDemandObservation`), unless one of those models reads it too."""
+        cams: list[str] = []
         for part in self.learned.values():
             cams.extend(getattr(part, "cameras", ()))
         return tuple(dict.fromkeys(cams))

@@ -8,10 +8,12 @@ point valid) that the evaluation uses to attribute failures.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
 
+from buds import keys
 from buds.geometry.camera import CameraInfo
 from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
@@ -24,6 +26,37 @@ from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
 OCCLUDED_ABOVE_M = 0.05  # a deprojected keypoint this far above its flat object's surface saw an arm in front of it
+
+
+class OnDemandObservation(Mapping):
+    """One step's observation with some cameras rendered only when read: the scene as it is now.
+
+    The keypoint camera is read only when f^k or f^g looks, a few times an episode, yet it is the largest image
+    (``Task.keypoint_min_width``): rendering it every step was most of a step's time. Read it in the step it was
+    observed (the loop does); each camera renders at most once per observation."""
+
+    def __init__(self, obs: Mapping[str, np.ndarray], env: BudsEnv, cameras: tuple[str, ...]):
+        self._obs, self._env = obs, env
+        self._camera_of = {keys.image_key(c): c for c in cameras}
+        if env.use_depth:
+            self._camera_of.update({keys.depth_key(c): c for c in cameras})
+        self._rendered: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key in self._obs:
+            return self._obs[key]
+        camera = self._camera_of[key]  # KeyError for a key this observation does not have
+        if camera not in self._rendered:
+            self._rendered[camera] = self._env.render_camera(camera, depth=self._env.use_depth)
+        rgb, depth = self._rendered[camera]
+        return rgb if key == keys.image_key(camera) else depth
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._obs
+        yield from (k for k in self._camera_of if k not in self._obs)
+
+    def __len__(self) -> int:
+        return len(self._obs) + sum(k not in self._obs for k in self._camera_of)
 
 
 def _result(r: MoveResult, **info: Any) -> MotionResult:
@@ -39,6 +72,9 @@ class SimRobot(AnsweredByMonitor):
         budget: control steps allowed (default: the task's ``max_steps``).
         observers: called after every control step with ``(obs, action14, info)`` (recorders, video).
         monitor: who answers the task-monitoring questions (default: the task's oracle).
+
+    The task's keypoint camera is always in :meth:`observe`'s observation: rendered with every step when ``env``
+    observes it, else when it is read (:class:`OnDemandObservation`).
     """
 
     def __init__(
@@ -54,6 +90,7 @@ class SimRobot(AnsweredByMonitor):
         self.roles = Roles(SimArms(env), observers)
         self.roles.obs = obs
         self.budget = int(budget or env.task.max_steps)
+        self._on_demand = tuple(c for c in (env.task.keypoint_camera,) if c not in env.cameras)
         self._start_pose = {arm: env.tcp_pose(arm) for arm in (self.roles.actor, self.roles.stabilizer)}
 
     @property
@@ -66,8 +103,10 @@ class SimRobot(AnsweredByMonitor):
         return self.env.task.actor_space
 
     # --- sensing ------------------------------------------------------------------------------------
-    def observe(self) -> dict[str, np.ndarray]:
-        return self.roles.obs
+    def observe(self) -> Mapping[str, np.ndarray]:
+        if not self._on_demand:
+            return self.roles.obs
+        return OnDemandObservation(self.roles.obs or {}, self.env, self._on_demand)
 
     def camera(self, name: str) -> CameraInfo:
         return self.env.camera(name)
