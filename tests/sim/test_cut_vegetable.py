@@ -92,7 +92,9 @@ def test_oracle_points_and_region():
     assert inside.tolist() == [True, False]
     assert o.restabilize_needed is False and o.actor_grasped is True and o.subtask == 0
     u, v = o.stabilize_point_px
-    assert 0 <= u < env.width and 0 <= v < env.height
+    cam = env.camera(task.keypoint_camera)  # the keypoint camera's own pixels (Task.keypoint_min_width)
+    assert (cam.width, cam.height) == (640, 480)
+    assert 0 <= u < cam.width and 0 <= v < cam.height
     env.close()
 
 

@@ -178,10 +178,11 @@ class CutVegetable(Task):
     )
     num_subtasks = N_CUTS  # two restabilizes between three cuts: restab rollouts delay each (f^r sees both)
     policy_cameras = ("wrist", "side")
-    # 3.8 mm per overhead pixel: the hold must land 12.5–26 mm beyond the cut and the oracle's is 1.5 mm inside the
-    # near edge (further out the third hold runs off the vegetable's end), so 7.6 mm pixels put half of f^k's
-    # points out of the region.
-    keypoint_min_width = 320
+    # The paper's 640x480 (1.9 mm per overhead pixel): the hold must land 12.5–26 mm beyond the cut and the oracle's
+    # is 1.5 mm inside the near edge (further out the third hold runs off the vegetable's end). 7.6 mm pixels put
+    # half of f^k's points out of the region, 3.8 mm ones 17 %, 1.9 mm ones 10 % (30 held-out images each). The
+    # camera renders only when f^k looks (buds.runtime.sim_robot.OnDemandObservation).
+    keypoint_min_width = 640
     variants = ("train", "easy", "hard")
     max_steps = 300
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
