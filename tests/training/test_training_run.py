@@ -278,3 +278,54 @@ def test_weights_written_before_a_config_field_existed_still_load_and_an_edited_
     assert not _same_arch(old, KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48), sigma=2.0)))
     assert not _same_arch(old, KeypointHeatmapNet(HeatmapConfig(depth=34, image_size=(64, 48))))
     assert not _same_arch("not json", KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48))))
+
+
+@pytest.mark.parametrize("keep_best, kept", [("valid_loss", 2), ("", 3)])
+def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric(tmp_path, keep_best, kept):
+    import dataclasses
+
+    from buds.training.config import TrainConfig
+    from buds.training.loop import fit
+
+    @dataclasses.dataclass
+    class Arch:
+        size: int = 1
+
+    class Tiny(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.config = Arch()
+            self.w = torch.nn.Linear(1, 1)
+
+    losses, snapshots = iter([0.5, 0.2, 0.9]), []
+
+    def evaluate(m):
+        snapshots.append({k: v.clone() for k, v in m.state_dict().items()})
+        return {"valid_loss": next(losses)}
+
+    config = TrainConfig(
+        kind="restab",
+        data="unused",
+        out=str(tmp_path),
+        epochs=3,
+        batch_size=1,
+        lr=0.1,
+        progress=False,
+        keep_best=keep_best,
+    )
+    result = fit(
+        Tiny(),
+        [{"x": torch.ones(1)}, {"x": 2 * torch.ones(1)}],
+        lambda m, b: (m.w(b["x"]) ** 2).mean(),
+        evaluate,
+        config,
+        lambda b, device, g: b,
+    )
+    want = snapshots[kept - 1]
+    assert not torch.equal(snapshots[1]["w.weight"], snapshots[2]["w.weight"])  # the epochs differ
+    saved = load_file(str(tmp_path / "model.safetensors"))
+    assert all(torch.equal(saved[k], want[k]) for k in want)
+    assert all(torch.equal(v, want[k]) for k, v in result.model.state_dict().items())
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["valid_loss"] == pytest.approx([0.5, 0.2, 0.9][kept - 1])
+    assert metrics.get("kept_epoch") == (kept if keep_best else None)

@@ -55,6 +55,7 @@ class TrainConfig:
     valid_fraction: float = 0.1
     pretrained: str = ""  # optional torchvision ResNet weights (.pth / .safetensors) for the backbones
     progress: bool = True
+    keep_best: str = ""  # a validation metric to minimize: the run keeps its best epoch, not its last ("": last)
 
     def __post_init__(self):
         name = type(self).__name__
@@ -275,6 +276,8 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
         "batch_size": 32,
         "augment_factor": 2,
         "lr_schedule": "cosine",
+        # Pepper Grinder's f^r overfit: validation loss 0.20 at epoch 3, 0.65 at epoch 6 (recall 0.97 -> 0.50).
+        "keep_best": "valid_loss",
     },
     ("acting", "paper"): {**_BC_PAPER, "head": "gmm", "num_modes": 5},
     # quick: a deterministic head (at 600 steps the GMM's most likely mode missed the rare lift/descend phases)

@@ -126,6 +126,7 @@ def fit(
     steps_per_epoch = math.ceil(len(train_set) / (config.batch_size * info.world_size))
     total_steps = steps_per_epoch * config.epochs
     metrics: dict = {}
+    best = _best_row(rows, config.keep_best)
 
     for epoch in range(start_epoch, config.epochs):
         shuffle = epoch_generator(config.seed, epoch, 0)
@@ -180,18 +181,48 @@ def fit(
             )
             # The resume state first: a kill after it redoes nothing; a kill before it redoes this epoch.
             checkpoint.save_resume_state(out, model, optimizer, {"epoch": epoch + 1, "step": step, "rows": rows})
-            checkpoint.save_checkpoint(out, model, config)
+            if _better(row, best, config.keep_best):  # the checkpoint holds the best epoch so far (or the last)
+                best = row
+                checkpoint.save_checkpoint(out, model, config)
             atomic_write_text(out / "metrics.csv", _csv(rows))
         # Rank 0's buffers to every rank: BatchNorm statistics, and what its evaluation set (f^r's threshold).
         broadcast_buffers(model, info)
         barrier(info)
 
+    if config.keep_best and best is not None and best is not rows[-1]:
+        checkpoint.load_weights(out, model)  # the returned model is the saved one: the best epoch
+        print(f"{config.kind}: kept epoch {best['epoch']} of {len(rows)} (lowest {config.keep_best})")
     if info.is_main:
-        if not metrics and rows:  # resumed a finished run: report its last metrics
-            metrics = {k: v for k, v in rows[-1].items() if k not in ("epoch", "step", "lr", "train_loss")}
+        final = best if config.keep_best and best is not None else (rows[-1] if rows else None)
+        if final is not None and (config.keep_best or not metrics):  # a resumed finished run: its saved metrics
+            metrics = {k: v for k, v in final.items() if k not in ("epoch", "step", "lr", "train_loss")}
+        if config.keep_best and best is not None:
+            metrics = {**metrics, "kept_epoch": best["epoch"]}
         atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     model.eval()
     return TrainResult(metrics=metrics, model=model, out=out)
+
+
+def _best_row(rows: list[dict], metric: str) -> dict | None:
+    """The row of the best epoch so far by ``metric`` (lowest; the first on ties), or the last row without one."""
+    if not rows:
+        return None
+    if not metric:
+        return rows[-1]
+    scored = [r for r in rows if isinstance(r.get(metric), (int, float)) and math.isfinite(r[metric])]
+    return min(scored, key=lambda r: r[metric]) if scored else rows[-1]
+
+
+def _better(row: dict, best: dict | None, metric: str) -> bool:
+    """Whether the epoch of ``row`` replaces the saved one: always without ``metric`` or without a validation
+    value of it (no validation set: the last epoch is kept), else if it is lower than the best so far."""
+    value = row.get(metric) if metric else None
+    if best is None or not isinstance(value, (int, float)):
+        return True
+    previous = best.get(metric)
+    if not isinstance(previous, (int, float)) or not math.isfinite(previous):
+        return True
+    return math.isfinite(value) and value < previous
 
 
 def _csv(rows: list[dict]) -> str:
