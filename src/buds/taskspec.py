@@ -57,6 +57,10 @@ class TaskSpec:
             whole multiple of the policy image size that reaches it (0: the policy size). A point model is only as
             precise as its camera's pixel: at 160×120 the overhead camera sees 7.6 mm per pixel, about half a
             marker's width; the paper's 640×480 camera saw 1.9 mm. See :meth:`keypoint_image_scale`.
+        keypoint_colour_augment: the colour augmentation f^k trains with on this task
+            (``ImageTrainConfig.colour_augment``; ``""``: the preset's). A task whose target is told by its colour
+            sets ``"paper"``: Pepper Grinder's next plate is the next colour in the order, and with colours drawn
+            from the whole hue circle its f^k put 16 of 30 held-out points on another plate.
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
@@ -75,6 +79,7 @@ class TaskSpec:
     policy_cameras: ClassVar[tuple[str, ...]] = ("overhead", "side")
     keypoint_camera: ClassVar[str] = "overhead"
     keypoint_min_width: ClassVar[int] = 0
+    keypoint_colour_augment: ClassVar[str] = ""
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"
     actor_arm: ClassVar[str] = "right"

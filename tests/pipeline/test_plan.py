@@ -90,3 +90,20 @@ def test_the_demos_curve_needs_whole_numbers_acting_40_holds(demos):
 
     with pytest.raises(ConfigError, match="from 1 to 40"):
         ReproduceConfig(demos=demos)
+
+
+def test_a_task_whose_target_is_told_by_colour_trains_its_keypoint_model_without_hue_changes(tmp_path):
+    from buds.pipeline.items import train_items
+    from buds.pipeline.reproduce import ReproduceConfig, train_job_for
+    from buds.training import preset_config
+
+    def job(task, **config):
+        c = ReproduceConfig(preset="quick", out=tmp_path, **config)
+        item = next(i for i in train_items(c, task) if i.name == "keypoint")
+        j = train_job_for(c, item)
+        return preset_config(j.kind, j.preset, **j.overrides)
+
+    assert preset_config("keypoint", "quick", data="d", out="o").colour_augment == "strong"
+    assert job("pepper_grinder").colour_augment == "paper"  # the plates are ground in order of colour
+    assert job("marker_cap").colour_augment == "strong"
+    assert job("pepper_grinder", overrides={"keypoint": {"colour_augment": "strong"}}).colour_augment == "strong"

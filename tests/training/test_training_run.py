@@ -212,6 +212,23 @@ def test_cli_train(files, tmp_path):
     assert main(["train", "restab", "--data", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.parametrize(
+    "task, flag, colour",
+    [
+        ("pepper_grinder", [], "paper"),
+        ("pepper_grinder", ["--colour-augment", "strong"], "strong"),
+        ("marker_cap", [], "strong"),
+    ],
+)
+def test_cli_train_keypoint_takes_the_colour_augmentation_of_the_datas_task(tmp_path, capsys, task, flag, colour):
+    data = write_keypoint_set(tmp_path / "kp.hdf5", n=4, size=SIZE, task=task)
+    out = tmp_path / "run"
+    args = ["train", "keypoint", "--data", str(data), "--out", str(out), "--epochs", "1", "--no-progress", *flag]
+    assert main(args) == 0
+    assert json.loads((out / "config.json").read_text())["train"]["colour_augment"] == colour
+    assert ("pepper_grinder sets colour_augment=paper" in capsys.readouterr().out) == (colour == "paper")
+
+
 def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to_fine(files, tmp_path):
     from buds.models.heatmap import RefinedPointNet
     from buds.policy.learned import load_point_model

@@ -61,7 +61,26 @@ def main(args: argparse.Namespace) -> int:
         if args.kind not in ("keypoint", "grasp", "restab"):
             raise ConfigError(f"--colour-augment is for the image models (keypoint, grasp, restab), not {args.kind}")
         overrides["colour_augment"] = args.colour_augment
+    elif args.kind == "keypoint":
+        overrides |= _task_overrides(args.kind, args.data)
     result = run(preset_config(args.kind, args.preset, **overrides))
     if result.metrics:
         print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))
     return 0
+
+
+def _task_overrides(kind: str, data: str) -> dict:
+    """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment``), said aloud."""
+    from pathlib import Path
+
+    from buds.data.keypoints import keypoint_set_tasks
+    from buds.training.config import task_overrides
+
+    if not Path(data).exists():
+        return {}  # the trainer reports the missing file
+    tasks = keypoint_set_tasks(data)
+    found = [task_overrides(kind, t) for t in tasks]
+    if len(tasks) != 1 or not found[0]:
+        return {}
+    print(f"buds train {kind}: {tasks[0]} sets " + ", ".join(f"{k}={v}" for k, v in found[0].items()))
+    return found[0]

@@ -134,6 +134,15 @@ class KeypointSet:
         return self.images.shape[2], self.images.shape[1]
 
 
+def keypoint_set_tasks(path: str | os.PathLike) -> list[str]:
+    """The task names a keypoint-set file's samples were recorded on (each once; no image is read)."""
+    with open_dataset(path, "keypoints") as f:
+        data = f[keys.DATA]
+        return list(
+            dict.fromkeys(str(data[n].attrs.get(keys.TASK, "")) for n in data if n.startswith(keys.SAMPLE_PREFIX))
+        )
+
+
 def read_keypoint_set(path: str | os.PathLike) -> KeypointSet:
     """Load a keypoint-set file into memory.
 

@@ -37,8 +37,11 @@ def intrinsics(size: tuple[int, int]) -> np.ndarray:
     return np.array([[w, 0, w / 2], [0, w, h / 2], [0, 0, 1]], dtype=np.float32)
 
 
-def write_keypoint_set(path: str | os.PathLike, n: int = 24, size=(64, 48), seed: int = 0, per_episode: int = 2):
-    """``n`` images with a red disk centred on the keypoint; depth 1 m everywhere, camera at the origin."""
+def write_keypoint_set(
+    path: str | os.PathLike, n: int = 24, size=(64, 48), seed: int = 0, per_episode: int = 2, task: str = "synthetic"
+):
+    """``n`` images with a red disk centred on the keypoint; depth 1 m everywhere, camera at the origin; the
+    samples say they come from ``task``."""
     rng = np.random.default_rng(seed)
     w, h = size
     K = intrinsics(size)
@@ -52,7 +55,7 @@ def write_keypoint_set(path: str | os.PathLike, n: int = 24, size=(64, 48), seed
                 image,
                 uv,
                 camera="overhead",
-                task="synthetic",
+                task=task,
                 episode=i // per_episode,
                 seed=seed,
                 depth=depth,

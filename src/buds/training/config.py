@@ -290,6 +290,17 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 }
 
 
+def task_overrides(kind: str, task: str) -> dict:
+    """What the task ``task`` changes in a ``kind`` model's preset (``TaskSpec.keypoint_colour_augment``); an
+    unregistered task name changes nothing."""
+    from buds.sim.task import make_task, task_names
+
+    if kind != "keypoint" or task not in task_names():
+        return {}
+    colour = make_task(task).keypoint_colour_augment
+    return {"colour_augment": colour} if colour else {}
+
+
 def preset_config(kind: str, preset: str, **overrides) -> TrainConfig:
     """The typed config of ``kind`` under ``preset``, with ``overrides`` (e.g. ``data``, ``out``, ``epochs``).
 

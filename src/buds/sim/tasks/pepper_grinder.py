@@ -142,6 +142,7 @@ class PepperGrinder(Task):
         table1_failures={"": (0, 0, 0, 0)},
     )
     policy_cameras = ("overhead", "side")
+    keypoint_colour_augment = "paper"  # the plates are ground in order of colour: f^k must see the colours
     actor_space = "rpy"
     variants = ("train", "easy", "hard")
     max_steps = 360
