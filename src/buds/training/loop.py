@@ -193,11 +193,14 @@ def fit(
         checkpoint.load_weights(out, model)  # the returned model is the saved one: the best epoch
         print(f"{config.kind}: kept epoch {best['epoch']} of {len(rows)} (lowest {config.keep_best})")
     if info.is_main:
-        final = best if config.keep_best and best is not None else (rows[-1] if rows else None)
-        if final is not None and (config.keep_best or not metrics):  # a resumed finished run: its saved metrics
-            metrics = {k: v for k, v in final.items() if k not in ("epoch", "step", "lr", "train_loss")}
-        if config.keep_best and best is not None:
-            metrics = {**metrics, "kept_epoch": best["epoch"]}
+
+        def own(row: dict) -> dict:
+            return {k: v for k, v in row.items() if k not in ("epoch", "step", "lr", "train_loss")}
+
+        if config.keep_best and best is not None:  # the metrics of the saved epoch
+            metrics = {**own(best), "kept_epoch": best["epoch"]}
+        elif not metrics and rows:  # resumed a finished run: report its last metrics
+            metrics = own(rows[-1])
         atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     model.eval()
     return TrainResult(metrics=metrics, model=model, out=out)
