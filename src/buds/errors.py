@@ -23,6 +23,9 @@ class UnknownNameError(BudsError, KeyError):
     def __str__(self) -> str:  # KeyError would quote the message
         return self.args[0]
 
+    def __reduce__(self):  # a worker process's error reaches the parent whole (the default passes only the message)
+        return type(self), (self.kind, self.name, self.valid)
+
 
 class InvalidActionError(BudsError, ValueError):
     """An action that is non-finite, wrongly shaped or of the wrong type; nothing was executed."""

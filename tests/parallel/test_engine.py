@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from die import die_if_first
 
-from buds.errors import ConfigError
+from buds.errors import ConfigError, UnknownNameError
 from buds.parallel import WorkerDiedError, imap_jobs, run_jobs
 
 
@@ -42,6 +42,10 @@ def fail_at_three(x: int) -> int:
 
 def pid(_: int) -> int:
     return os.getpid()
+
+
+def unknown_camera(x: int) -> int:
+    raise UnknownNameError("camera", f"cam{x}", ["overhead", "wrist"])
 
 
 def test_local_backends_give_the_same_ordered_results():
@@ -74,6 +78,13 @@ def test_a_jobs_error_comes_at_its_turn_and_past_the_end_never():
             if index == 2:  # the caller stops before job 3, which may already have failed in a worker
                 break
         assert seen == [0, 1, 2]
+
+
+def test_a_buds_error_from_a_worker_process_arrives_whole():
+    # Raised in a worker, it crosses the process boundary by pickling: it used to arrive as a TypeError.
+    with pytest.raises(UnknownNameError, match="unknown camera 'cam0'; valid cameras: overhead, wrist") as caught:
+        run_jobs(unknown_camera, [0], workers=2)
+    assert caught.value.valid == ["overhead", "wrist"]
 
 
 def test_bad_settings_are_refused():

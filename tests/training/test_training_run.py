@@ -346,3 +346,108 @@ def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["valid_loss"] == pytest.approx([0.5, 0.2, 0.9][kept - 1])
     assert metrics.get("kept_epoch") == (kept if keep_best else None)
+
+
+def test_valid_every_validates_every_nth_epoch_and_the_last_and_keeps_the_best_validated_one(tmp_path):
+    import csv
+    import dataclasses
+
+    from buds.training.config import TrainConfig
+    from buds.training.loop import fit
+
+    @dataclasses.dataclass
+    class Arch:
+        size: int = 1
+
+    class Tiny(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.config = Arch()
+            self.w = torch.nn.Linear(1, 1)
+
+    losses, snapshots = iter([0.3, 0.1, 0.4]), []
+
+    def evaluate(m):
+        snapshots.append({k: v.clone() for k, v in m.state_dict().items()})
+        return {"valid_loss": next(losses)}
+
+    config = TrainConfig(
+        kind="restab",
+        data="unused",
+        out=str(tmp_path),
+        epochs=5,
+        batch_size=1,
+        lr=0.1,
+        progress=False,
+        keep_best="valid_loss",
+        valid_every=2,
+    )
+    fit(
+        Tiny(),
+        [{"x": torch.ones(1)}, {"x": 2 * torch.ones(1)}],
+        lambda m, b: (m.w(b["x"]) ** 2).mean(),
+        evaluate,
+        config,
+        lambda b, device, g: b,
+    )
+    assert len(snapshots) == 3  # epochs 2, 4 and 5
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert [r["epoch"] for r in rows] == ["1", "2", "3", "4", "5"]
+    assert [r["valid_loss"] for r in rows] == ["", "0.3", "", "0.1", "0.4"]
+    saved = load_file(str(tmp_path / "model.safetensors"))
+    assert all(torch.equal(saved[k], snapshots[1][k]) for k in saved)  # epoch 4: the lowest validated loss
+    assert json.loads((tmp_path / "metrics.json").read_text())["kept_epoch"] == 4
+
+
+def test_valid_every_must_be_positive():
+    with pytest.raises(ConfigError, match="valid_every"):
+        preset_config("acting", "quick", data="d.hdf5", out="o", valid_every=0)
+
+
+def test_a_crop_is_one_more_image_input_cut_from_the_stored_camera_image_in_training_and_at_run_time(files, tmp_path):
+    from buds.models.image import to_tensor, view_images
+
+    crop = ("wrist_crop", "wrist", 0.25, 0.5, 0.75, 1.0)
+    run(_config("acting", files, tmp_path, crops=(crop,)))
+    model, config = load_model(tmp_path)
+    assert config.crops == (crop,)
+    assert model.config.cameras == ("overhead", "wrist", "wrist_crop") and model.config.crops == (crop,)
+    rng = np.random.default_rng(0)
+    obs = {
+        "overhead_rgb": rng.integers(0, 255, (48, 64, 3), np.uint8),
+        "wrist_rgb": rng.integers(0, 255, (48, 64, 3), np.uint8),
+        "ee_pose": np.zeros(3, np.float32),
+        "tcp_offset": np.zeros(3, np.float32),
+    }
+    assert np.array_equal(view_images(obs, "wrist_crop", (crop,)), obs["wrist_rgb"][24:48, 16:48])
+    policy = BCRNNPolicy(model)
+    assert policy.cameras == ("overhead", "wrist")  # what the robot must render: a crop's camera, not the crop
+    policy.reset()
+    action = policy.act(obs)
+    assert action.shape == (3,) and np.all(np.isfinite(action))
+    # At run time the crop's encoder sees exactly the crop of the wrist image, resized to the policy's size.
+    seen = []
+    hook = model.encoders["wrist_crop"].register_forward_hook(lambda m, inputs, out: seen.append(inputs[0]))
+    policy.reset()
+    policy.act(obs)
+    hook.remove()
+    assert torch.allclose(seen[0], to_tensor(obs["wrist_rgb"][24:48, 16:48], SIZE))
+
+
+@pytest.mark.parametrize(
+    "crop, match",
+    [
+        (("c", "wrist", 0.5, 0.0, 0.5, 1.0), "u0 < u1"),
+        (("c", "wrist", 0.0, 0.0, 1.0, 1.5), "v1 <= 1"),
+        (("c", "wrist", 0.0, 0.0), "need \\(name, camera"),
+        (("", "wrist", 0.0, 0.0, 1.0, 1.0), "non-empty"),
+    ],
+)
+def test_a_bad_crop_is_refused_with_what_is_wrong(crop, match):
+    with pytest.raises(ConfigError, match=match):
+        preset_config("acting", "quick", data="d.hdf5", out="o", crops=(crop,))
+
+
+def test_a_crop_of_a_camera_the_policy_does_not_read_is_refused(files, tmp_path):
+    with pytest.raises(ConfigError, match="does not read"):
+        run(_config("acting", files, tmp_path, crops=(("c", "side", 0.0, 0.0, 0.5, 0.5),)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from buds.cli.options import count, folder, nonnegative
-from buds.training.config import COLOUR_AUGMENTS, KINDS, PRESETS
+from buds.training.config import COLOUR_AUGMENTS, DEFAULT_POLICY, KINDS, PRESETS
 
 NAME = "train"
 HELP = "train a keypoint, grasp, restab, acting, bc-stabilizer or monolithic model"
@@ -61,26 +61,32 @@ def main(args: argparse.Namespace) -> int:
         if args.kind not in ("keypoint", "grasp", "restab"):
             raise ConfigError(f"--colour-augment is for the image models (keypoint, grasp, restab), not {args.kind}")
         overrides["colour_augment"] = args.colour_augment
-    elif args.kind == "keypoint":
-        overrides |= _task_overrides(args.kind, args.data)
+    if (args.kind == "keypoint" and args.colour_augment is None) or args.kind == "acting":
+        overrides |= _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY)
     result = run(preset_config(args.kind, args.preset, **overrides))
     if result.metrics:
         print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))
     return 0
 
 
-def _task_overrides(kind: str, data: str) -> dict:
-    """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment``), said aloud."""
+def _task_overrides(kind: str, data: str, preset: str, policy: str) -> dict:
+    """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment``,
+    ``TaskSpec.acting_crops``), said aloud."""
     from pathlib import Path
 
+    from buds.data.episodes import read_env_meta
     from buds.data.keypoints import keypoint_set_tasks
+    from buds.errors import DatasetError
     from buds.training.config import task_overrides
 
     if not Path(data).exists():
         return {}  # the trainer reports the missing file
-    tasks = keypoint_set_tasks(data)
-    found = [task_overrides(kind, t) for t in tasks]
-    if len(tasks) != 1 or not found[0]:
+    try:
+        tasks = keypoint_set_tasks(data) if kind == "keypoint" else [read_env_meta(data).get("task")]
+    except DatasetError:
+        return {}  # not a file of this kind: the trainer says what is wrong with it
+    found = [task_overrides(kind, t, preset, policy) for t in tasks if isinstance(t, str)]
+    if len(found) != 1 or not found[0]:
         return {}
     print(f"buds train {kind}: {tasks[0]} sets " + ", ".join(f"{k}={v}" for k, v in found[0].items()))
     return found[0]

@@ -19,6 +19,7 @@ from torch.distributions import Categorical, Independent, MixtureSameFamily, Nor
 
 from buds import keys
 from buds.errors import ConfigError
+from buds.models.image import check_crops
 from buds.models.normalization import PolicyNormalization
 from buds.models.visual_core import VisualCore
 
@@ -27,7 +28,8 @@ HEADS = ("deterministic", "gmm")
 
 @dataclass(frozen=True)
 class BCRNNConfig:
-    """Architecture of :class:`BCRNN`. ``image_size`` is (W, H); ``proprio_keys`` concatenate in order."""
+    """Architecture of :class:`BCRNN`. ``image_size`` is (W, H); ``proprio_keys`` concatenate in order.
+    ``cameras`` names the image inputs, one encoder each: cameras, and the names of ``crops``."""
 
     cameras: tuple[str, ...] = ("overhead", "wrist")
     proprio_keys: tuple[str, ...] = (keys.EE_POSE,)
@@ -43,8 +45,10 @@ class BCRNNConfig:
     head: str = "gmm"
     num_modes: int = 5
     min_std: float = 1e-4
+    crops: tuple = ()  # image inputs among ``cameras`` cut from a camera's image (buds.models.image.Crop)
 
     def __post_init__(self):
+        object.__setattr__(self, "crops", check_crops(self.crops, "BCRNNConfig.crops"))
         if self.head not in HEADS:
             raise ConfigError(f"BCRNNConfig.head={self.head!r}; allowed: {', '.join(HEADS)}")
         for name in (
@@ -99,7 +103,11 @@ class BCRNN(PolicyNormalization):
     def loss(self, images, proprio, actions, mask: torch.Tensor | None = None) -> torch.Tensor:
         """Imitation loss on raw ``actions`` (B, T, A): MSE (deterministic) or GMM negative log-likelihood,
         averaged over the steps where ``mask`` (B, T) is true."""
-        out, _ = self(images, proprio)
+        return self.loss_of(self(images, proprio)[0], actions, mask)
+
+    def loss_of(self, out, actions, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """:meth:`loss` of a head output ``out`` that :meth:`forward` gave (validation: one forward pass for the
+        loss and the actions)."""
         target = self.normalize_actions(actions)
         if self.config.head == "deterministic":
             per_step = ((out - target) ** 2).mean(-1)
@@ -114,11 +122,15 @@ class BCRNN(PolicyNormalization):
         """Raw (unnormalised) actions (B, T, A): the deterministic output, or the mean of the most likely
         mixture component (robomimic's low-noise evaluation, without sampling). Returns (actions, hidden)."""
         out, hidden = self(images, proprio, hidden)
+        return self.actions_of(out), hidden
+
+    def actions_of(self, out) -> torch.Tensor:
+        """The raw actions of a head output ``out`` (see :meth:`predict`)."""
         if self.config.head == "gmm":
             means, _, logits = out
             best = logits.argmax(-1)[..., None, None].expand(*means.shape[:2], 1, means.shape[-1])
             out = means.gather(2, best)[:, :, 0]
-        return self.unnormalize_actions(out), hidden
+        return self.unnormalize_actions(out)
 
 
 def gmm(means: torch.Tensor, stds: torch.Tensor, logits: torch.Tensor) -> MixtureSameFamily:

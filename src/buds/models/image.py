@@ -2,9 +2,55 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import torch
 import torch.nn.functional as F
+
+from buds import keys
+from buds.errors import ConfigError
+
+# A policy input cut from a camera image: (input name, camera, u0, v0, u1, v1), the box as fractions of the image's
+# width (u) and height (v). The crop keeps the stored image's pixels (a sharper view of a part of the frame) and is
+# then resized to the policy's image size like any camera.
+Crop = tuple[str, str, float, float, float, float]
+
+
+def check_crops(crops, where: str) -> tuple[Crop, ...]:
+    """``crops`` as a tuple of :data:`Crop` tuples (JSON gives lists).
+
+    Raises:
+        ConfigError: an entry that is not (name, camera, u0, v0, u1, v1) with 0 <= u0 < u1 <= 1 and 0 <= v0 < v1 <= 1,
+            or two with one name.
+    """
+    out = []
+    for crop in crops:
+        try:
+            name, camera, u0, v0, u1, v1 = crop
+            box = tuple(float(x) for x in (u0, v0, u1, v1))
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: crop {crop!r}; need (name, camera, u0, v0, u1, v1)") from None
+        if not (isinstance(name, str) and isinstance(camera, str) and name and camera):
+            raise ConfigError(f"{where}: crop {crop!r}; name and camera must be non-empty strings")
+        if not (0.0 <= box[0] < box[2] <= 1.0 and 0.0 <= box[1] < box[3] <= 1.0):
+            raise ConfigError(f"{where}: crop {name!r} box {box}; need 0 <= u0 < u1 <= 1 and 0 <= v0 < v1 <= 1")
+        out.append((name, camera, *box))
+    names = [c[0] for c in out]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{where}: crop names {names} repeat; give each crop its own name")
+    return tuple(out)
+
+
+def view_images(obs: Mapping[str, np.ndarray], name: str, crops: tuple[Crop, ...] = ()) -> np.ndarray:
+    """The uint8 (..., H, W, 3) images of the policy input ``name``: ``obs["<name>_rgb"]``, or the crop ``name`` of
+    its camera's images."""
+    for crop_name, camera, u0, v0, u1, v1 in crops:
+        if crop_name == name:
+            images = obs[keys.image_key(camera)]
+            h, w = images.shape[-3:-1]
+            return images[..., round(v0 * h) : round(v1 * h), round(u0 * w) : round(u1 * w), :]
+    return obs[keys.image_key(name)]
 
 
 def to_tensor(images: np.ndarray | torch.Tensor, size: tuple[int, int] | None = None) -> torch.Tensor:

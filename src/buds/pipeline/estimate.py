@@ -61,9 +61,12 @@ TRAIN_S = {
         "monolithic": 9.0,
     },
 }
-# Evaluation seconds per trial by method, with 2 worker processes.
-EVAL_S_PER_TRIAL = {"oracle": 2.2, "buds": 2.9, "bc-stabilizer": 4.1, "monolithic": 5.2, "buds-40demo": 1.5}
-EVAL_WORKERS_MEASURED = 2
+# Evaluation wall seconds per trial by method, on 1 worker process beside 1-2 other jobs: the 20-trial rows of
+# issue 11's fifth pass (Marker Cap, Cut Vegetable, Pepper Grinder; BUDS 21.5 / 37.2 / 36.3 s, the oracle 7.8 s
+# on Cut Vegetable). A trial that goes further takes longer, so better models make evaluation slower. The
+# BC-Stabilizer and Monolithic rates are BUDS's scaled by their older ratio to it (not re-measured).
+EVAL_S_PER_TRIAL = {"oracle": 8.0, "buds": 32.0, "bc-stabilizer": 45.0, "monolithic": 57.0, "buds-40demo": 32.0}
+EVAL_WORKERS_MEASURED = 1
 DEFAULT_S = {"collect": 2.0, "train": 200.0, "eval": 3.0}  # per item / model / trial, for a kind not listed
 
 

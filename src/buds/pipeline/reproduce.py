@@ -45,7 +45,7 @@ from buds.pipeline.subset import write_first_episodes
 from buds.pipeline.times import item_record
 from buds.pipeline.train_jobs import TrainJob, run_train_jobs
 from buds.provenance import versions
-from buds.training.config import task_overrides
+from buds.training.config import DEFAULT_POLICY, task_overrides
 
 PRESETS = ("quick", "paper", "tiny")
 DEVICES = ("cpu", "cuda")
@@ -194,7 +194,8 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
     (``files[dataset]``, default the run's ``data/<task>/<dataset>.hdf5``)."""
     preset = "quick" if config.preset == "tiny" else config.preset
     kind, dataset = models_for(item.task, config.only_methods, config.demos)[item.name]
-    overrides = {**task_overrides(kind, item.task), **config.overrides.get(kind, {})}
+    policy = config.overrides.get(kind, {}).get("policy", DEFAULT_POLICY)
+    overrides = {**task_overrides(kind, item.task, preset, policy), **config.overrides.get(kind, {})}
     if config.preset == "tiny":
         overrides = {
             "epochs": 1,

@@ -64,13 +64,14 @@ class PolicyWrapper:
     Attributes:
         net: the policy network (``net.config`` has ``cameras`` and ``action_dim``).
         dims: indices of the action kept (``None``: all), e.g. a BC-Stabilizer's Δxyz out of 14-D actions.
-        cameras: the cameras the network reads (``<camera>_rgb`` observation keys).
+        cameras: the cameras the network reads (``<camera>_rgb`` observation keys; a crop's camera for a crop).
         action_dim: the network's full action dimension.
     """
 
     def __init__(self, net, dims: slice | None = None):
         self.net, self.dims = net, dims
-        self.cameras = tuple(net.config.cameras)
+        crops = {crop[0]: crop[1] for crop in getattr(net.config, "crops", ())}  # an input cut from a camera
+        self.cameras = tuple(dict.fromkeys(crops.get(c, c) for c in net.config.cameras))
         self.action_dim = int(net.config.action_dim)
 
     @classmethod

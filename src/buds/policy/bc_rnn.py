@@ -37,7 +37,9 @@ class BCRNNPolicy(PolicyWrapper):
         if self.steps % self.horizon == 0:
             self.hidden = None
         c = self.net.config
-        images, proprio = policy_inputs(obs, c.cameras, c.image_size, c.proprio_keys, self.net.action_min.device)
+        images, proprio = policy_inputs(
+            obs, c.cameras, c.image_size, c.proprio_keys, self.net.action_min.device, c.crops
+        )
         action, self.hidden = self.net.predict(
             {cam: x[:, None] for cam, x in images.items()}, proprio[:, None], self.hidden
         )

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import torch
 
+from buds.errors import ConfigError
 from buds.models.bc_rnn import BCRNN, BCRNNConfig
 from buds.policy.bc_rnn import BCRNNPolicy
 from buds.training.augment import random_shift
@@ -21,9 +22,14 @@ from buds.training.registry import PolicySpec, register_policy
 def run(config: BCTrainConfig) -> TrainResult:
     """Train on the episode file ``config.data``; write the run folder ``config.out``; return the result."""
     data = read_policy_data(config)
-    cameras, proprio_keys = data.cameras, data.proprio_keys
+    missing = sorted({crop[1] for crop in config.crops} - set(data.cameras))
+    if missing:
+        raise ConfigError(f"{config.data}: crops cut from cameras {missing}, which this policy does not read")
+    cameras = data.cameras + tuple(crop[0] for crop in config.crops)  # the image inputs, one encoder each
+    proprio_keys = data.proprio_keys
     arch = BCRNNConfig(
         cameras=cameras,
+        crops=config.crops,
         proprio_keys=proprio_keys,
         proprio_dim=data.proprio_dim,
         action_dim=data.action_dim,
@@ -41,10 +47,10 @@ def run(config: BCTrainConfig) -> TrainResult:
             encoder.backbone.load_pretrained(config.pretrained)
     data.fit_normalization(model)
 
-    base = SequenceWindows(data.train, cameras, proprio_keys, config.seq_len, arch.image_size)
+    base = SequenceWindows(data.train, cameras, proprio_keys, config.seq_len, arch.image_size, config.crops)
     length = config.steps_per_epoch * config.batch_size if config.steps_per_epoch else len(base)
     train_set = Repeat(base, length)
-    valid_set = SequenceWindows(data.valid, cameras, proprio_keys, config.seq_len, arch.image_size)
+    valid_set = SequenceWindows(data.valid, cameras, proprio_keys, config.seq_len, arch.image_size, config.crops)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator | None) -> dict:
         return {
@@ -67,11 +73,11 @@ def run(config: BCTrainConfig) -> TrainResult:
         sq_err, count, loss_sum = 0.0, 0, 0.0
         for raw in loader:
             b = prepare(raw, device, None)
-            pred, _ = m.predict(b["images"], b["proprio"])
+            out, _ = m(b["images"], b["proprio"])  # one forward pass for the actions and the loss
             mask = b["mask"].float()
-            sq_err += (((pred - b["actions"]) ** 2).mean(-1) * mask).sum().item()
+            sq_err += (((m.actions_of(out) - b["actions"]) ** 2).mean(-1) * mask).sum().item()
             count += mask.sum().item()
-            loss_sum += m.loss(b["images"], b["proprio"], b["actions"], b["mask"]).item() * len(mask)
+            loss_sum += m.loss_of(out, b["actions"], b["mask"]).item() * len(mask)
         return {"valid_loss": loss_sum / len(valid_set), "action_mse": sq_err / max(count, 1)}
 
     return fit(model, train_set, objective, evaluate, config, prepare)

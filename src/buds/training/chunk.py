@@ -101,6 +101,8 @@ def chunk_loss(net: ChunkNet, batch: dict, kind: str = "l1") -> torch.Tensor:
 
 def run(config: ChunkTrainConfig) -> TrainResult:
     """Train on the episode file ``config.data``; write the run folder ``config.out``; return the result."""
+    if config.crops:
+        raise ConfigError(f"policy chunk takes no crops (crops={config.crops}); use policy bc_rnn or drop them")
     data = read_policy_data(config)
     arch = ChunkConfig(
         cameras=data.cameras,

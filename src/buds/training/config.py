@@ -56,6 +56,7 @@ class TrainConfig:
     pretrained: str = ""  # optional torchvision ResNet weights (.pth / .safetensors) for the backbones
     progress: bool = True
     keep_best: str = ""  # a validation metric to minimize: the run keeps its best epoch, not its last ("": last)
+    valid_every: int = 1  # validate every N epochs and after the last; keep_best chooses among validated epochs
 
     def __post_init__(self):
         name = type(self).__name__
@@ -78,6 +79,7 @@ class TrainConfig:
             raise ConfigError(f"{name}.lr_schedule={self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         check_range(name, "grad_clip", self.grad_clip, 0.0)
         check_range(name, "valid_fraction", self.valid_fraction, 0.0, 0.9)
+        check_range(name, "valid_every", self.valid_every, 1)
 
     def to_json(self) -> dict:
         return {"class": type(self).__name__, **dataclasses.asdict(self)}
@@ -168,6 +170,8 @@ class PolicyTrainConfig(TrainConfig):
     steps_per_epoch: int = 100
     encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (quick: thinner)
     image_shift_px: int = 0  # random shift of each training window's images by up to this many pixels (0: none)
+    # Extra image inputs cut from a camera's stored image (buds.models.image.Crop): (name, camera, u0, v0, u1, v1).
+    crops: tuple = ()
 
     def __post_init__(self):
         super().__post_init__()
@@ -184,6 +188,9 @@ class PolicyTrainConfig(TrainConfig):
         check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
         check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
         check_range(name, "image_shift_px", self.image_shift_px, 0, min(self.image_size) // 4)
+        from buds.models.image import check_crops
+
+        object.__setattr__(self, "crops", check_crops(self.crops, f"{name}.crops"))
 
 
 @dataclass(frozen=True)
@@ -243,6 +250,9 @@ POLICY_PRESETS: dict[str, dict] = {
         # approach (docs/learning.md); the 64x48 images were memorised (train loss 1e-4, validation 0.05) without it.
         image_shift_px=4,
         proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
+        # Validation passes every window of the validation demos (each frame seq_len times): every 5th epoch, it
+        # no longer costs a quarter (20 demos) to half (40) of π^a's training. Nothing selects on it.
+        valid_every=5,
     ),
 }
 _BC_PAPER = {**POLICY_PRESETS["paper"], "seq_len": 20, "rnn_hidden": 1000, "rnn_layers": 2}
@@ -290,15 +300,19 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 }
 
 
-def task_overrides(kind: str, task: str) -> dict:
-    """What the task ``task`` changes in a ``kind`` model's preset (``TaskSpec.keypoint_colour_augment``); an
-    unregistered task name changes nothing."""
+def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
+    """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment``, and
+    for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
-    if kind != "keypoint" or task not in task_names():
+    if task not in task_names():
         return {}
-    colour = make_task(task).keypoint_colour_augment
-    return {"colour_augment": colour} if colour else {}
+    spec = make_task(task)
+    if kind == "keypoint" and spec.keypoint_colour_augment:
+        return {"colour_augment": spec.keypoint_colour_augment}
+    if kind == "acting" and preset == "quick" and policy == DEFAULT_POLICY and spec.acting_crops:
+        return {"crops": tuple(spec.acting_crops)}
+    return {}
 
 
 def preset_config(kind: str, preset: str, **overrides) -> TrainConfig:

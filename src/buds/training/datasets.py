@@ -10,10 +10,9 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from buds import keys
 from buds.data.episodes import Episode
 from buds.errors import DatasetError
-from buds.models.image import resize_uint8
+from buds.models.image import resize_uint8, view_images
 
 
 def _chw(images: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
@@ -69,14 +68,16 @@ class RestabSamples(Dataset):
 class SequenceWindows(Dataset):
     """BC-RNN training windows of ``seq_len`` steps, one starting at every step of every episode.
 
+    ``cameras`` are the image inputs: camera names, or names of ``crops`` (:func:`buds.models.image.view_images`).
+
     Windows running past an episode's end repeat its last step (robomimic's padding) and are masked out of
     the loss. Items: ``{"images": {camera: uint8 (T, 3, h, w)}, "proprio": (T, P), "actions": (T, A),
     "mask": bool (T,)}``.
     """
 
-    def __init__(self, episodes: list[Episode], cameras, proprio_keys, seq_len: int, size: tuple[int, int]):
+    def __init__(self, episodes: list[Episode], cameras, proprio_keys, seq_len: int, size: tuple[int, int], crops=()):
         self.seq_len = seq_len
-        self.images = {c: [_chw(ep.obs[keys.image_key(c)], size) for ep in episodes] for c in cameras}
+        self.images = {c: [_chw(view_images(ep.obs, c, crops), size) for ep in episodes] for c in cameras}
         self.proprio = [proprio_array(ep, proprio_keys) for ep in episodes]
         self.actions = [torch.as_tensor(ep.actions, dtype=torch.float32) for ep in episodes]
         self.index = [(e, t) for e, ep in enumerate(episodes) for t in range(len(ep))]

@@ -167,10 +167,11 @@ def fit(
             bar.set_postfix(loss=f"{losses[-1]:.4f}")
         train_loss = all_mean(sum(losses) / max(len(losses), 1), info)
 
+        validated = (epoch + 1) % config.valid_every == 0 or epoch + 1 == config.epochs
         if info.is_main:
             model.eval()
             with torch.no_grad():
-                metrics = evaluate(model)
+                metrics = evaluate(model) if validated else {}
             row = {"epoch": epoch + 1, "step": step, "lr": lr, "train_loss": train_loss, **metrics}
             rows.append(row)
             print(
@@ -181,7 +182,8 @@ def fit(
             )
             # The resume state first: a kill after it redoes nothing; a kill before it redoes this epoch.
             checkpoint.save_resume_state(out, model, optimizer, {"epoch": epoch + 1, "step": step, "rows": rows})
-            if _better(row, best, config.keep_best):  # the checkpoint holds the best epoch so far (or the last)
+            # The checkpoint holds the best validated epoch so far (or the last epoch).
+            if (validated or not config.keep_best) and _better(row, best, config.keep_best):
                 best = row
                 checkpoint.save_checkpoint(out, model, config)
             atomic_write_text(out / "metrics.csv", _csv(rows))
@@ -229,9 +231,10 @@ def _better(row: dict, best: dict | None, metric: str) -> bool:
 
 
 def _csv(rows: list[dict]) -> str:
-    """``metrics.csv``: one row per finished epoch (the columns of the first row)."""
+    """``metrics.csv``: one row per finished epoch (every column any row has; blank where a row lacks it)."""
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=list(rows[0]) if rows else [], extrasaction="ignore")
+    columns = list(dict.fromkeys(k for row in rows for k in row))  # epochs without validation lack its columns
+    writer = csv.DictWriter(text, fieldnames=columns)
     writer.writeheader()
     writer.writerows(rows)
     return text.getvalue()
