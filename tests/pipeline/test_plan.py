@@ -107,3 +107,25 @@ def test_a_task_whose_target_is_told_by_colour_trains_its_keypoint_model_without
     assert job("pepper_grinder").colour_augment == "paper"  # the plates are ground in order of colour
     assert job("marker_cap").colour_augment == "strong"
     assert job("pepper_grinder", overrides={"keypoint": {"colour_augment": "strong"}}).colour_augment == "strong"
+
+
+def test_a_tasks_acting_crops_reach_its_quick_bc_rnn_acting_policies_only(tmp_path, monkeypatch):
+    from buds.pipeline.items import train_items
+    from buds.pipeline.reproduce import ReproduceConfig, train_job_for
+    from buds.sim.tasks.marker_cap import MarkerCap
+    from buds.training import preset_config
+
+    crop = ("wrist_crop", "wrist", 0.25, 0.25, 0.75, 0.75)
+    monkeypatch.setattr(MarkerCap, "acting_crops", (crop,))
+
+    def config(name, preset="quick", **overrides):
+        c = ReproduceConfig(preset=preset, out=tmp_path, overrides=overrides)
+        item = next(i for i in train_items(c, "marker_cap") if i.name == name)
+        j = train_job_for(c, item)
+        return preset_config(j.kind, j.preset, **j.overrides)
+
+    assert config("acting").crops == (crop,)
+    assert config("acting_40").crops == (crop,)  # every π^a of the task, whatever its demos
+    assert config("acting", preset="paper").crops == ()  # the paper's inputs stay the paper's
+    assert config("acting", acting={"policy": "chunk"}).crops == ()  # chunk takes none
+    assert config("bc_stabilizer").crops == () and config("monolithic").crops == ()

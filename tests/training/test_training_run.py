@@ -451,3 +451,21 @@ def test_a_bad_crop_is_refused_with_what_is_wrong(crop, match):
 def test_a_crop_of_a_camera_the_policy_does_not_read_is_refused(files, tmp_path):
     with pytest.raises(ConfigError, match="does not read"):
         run(_config("acting", files, tmp_path, crops=(("c", "side", 0.0, 0.0, 0.5, 0.5),)))
+
+
+def test_cli_train_acting_takes_the_crops_of_the_datas_task(tmp_path, capsys, monkeypatch):
+    import h5py
+
+    from buds.sim.tasks.marker_cap import MarkerCap
+
+    crop = ("wrist_crop", "wrist", 0.25, 0.25, 0.75, 0.75)
+    monkeypatch.setattr(MarkerCap, "acting_crops", (crop,))
+    data = write_episodes(tmp_path / "ep.hdf5", episodes=3, steps=4, size=SIZE)
+    with h5py.File(data, "a") as f:
+        f["data"].attrs["env_args"] = json.dumps({"env_name": "buds/marker_cap", "task": "marker_cap"})
+    out = tmp_path / "run"
+    args = ["train", "acting", "--data", str(data), "--out", str(out), "--epochs", "1", "--batch-size", "2"]
+    assert main([*args, "--no-progress"]) == 0
+    assert json.loads((out / "config.json").read_text())["train"]["crops"] == [list(crop)]
+    assert "marker_cap sets crops=" in capsys.readouterr().out
+    assert main([*args, "--no-progress", "--policy", "chunk", "--out", str(tmp_path / "chunk")]) == 0  # no crops
