@@ -297,8 +297,9 @@ def test_weights_written_before_a_config_field_existed_still_load_and_an_edited_
     assert not _same_arch("not json", KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(64, 48))))
 
 
-@pytest.mark.parametrize("keep_best, kept", [("valid_loss", 2), ("", 3)])
-def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric(tmp_path, keep_best, kept):
+def _fit_tiny(tmp_path, valid_losses, **config):
+    """``fit`` a one-weight model on two items for ``len`` epochs of ``config``; each validation returns the next of
+    ``valid_losses``. Returns (the result, the weights at each validation)."""
     import dataclasses
 
     from buds.training.config import TrainConfig
@@ -314,21 +315,14 @@ def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric
             self.config = Arch()
             self.w = torch.nn.Linear(1, 1)
 
-    losses, snapshots = iter([0.5, 0.2, 0.9]), []
+    losses, snapshots = iter(valid_losses), []
 
     def evaluate(m):
         snapshots.append({k: v.clone() for k, v in m.state_dict().items()})
         return {"valid_loss": next(losses)}
 
     config = TrainConfig(
-        kind="restab",
-        data="unused",
-        out=str(tmp_path),
-        epochs=3,
-        batch_size=1,
-        lr=0.1,
-        progress=False,
-        keep_best=keep_best,
+        kind="restab", data="unused", out=str(tmp_path), batch_size=1, lr=0.1, progress=False, **config
     )
     result = fit(
         Tiny(),
@@ -338,6 +332,12 @@ def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric
         config,
         lambda b, device, g: b,
     )
+    return result, snapshots
+
+
+@pytest.mark.parametrize("keep_best, kept", [("valid_loss", 2), ("", 3)])
+def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric(tmp_path, keep_best, kept):
+    result, snapshots = _fit_tiny(tmp_path, [0.5, 0.2, 0.9], epochs=3, keep_best=keep_best)
     want = snapshots[kept - 1]
     assert not torch.equal(snapshots[1]["w.weight"], snapshots[2]["w.weight"])  # the epochs differ
     saved = load_file(str(tmp_path / "model.safetensors"))
@@ -350,46 +350,8 @@ def test_keep_best_saves_and_returns_the_epoch_with_the_lowest_validation_metric
 
 def test_valid_every_validates_every_nth_epoch_and_the_last_and_keeps_the_best_validated_one(tmp_path):
     import csv
-    import dataclasses
 
-    from buds.training.config import TrainConfig
-    from buds.training.loop import fit
-
-    @dataclasses.dataclass
-    class Arch:
-        size: int = 1
-
-    class Tiny(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.config = Arch()
-            self.w = torch.nn.Linear(1, 1)
-
-    losses, snapshots = iter([0.3, 0.1, 0.4]), []
-
-    def evaluate(m):
-        snapshots.append({k: v.clone() for k, v in m.state_dict().items()})
-        return {"valid_loss": next(losses)}
-
-    config = TrainConfig(
-        kind="restab",
-        data="unused",
-        out=str(tmp_path),
-        epochs=5,
-        batch_size=1,
-        lr=0.1,
-        progress=False,
-        keep_best="valid_loss",
-        valid_every=2,
-    )
-    fit(
-        Tiny(),
-        [{"x": torch.ones(1)}, {"x": 2 * torch.ones(1)}],
-        lambda m, b: (m.w(b["x"]) ** 2).mean(),
-        evaluate,
-        config,
-        lambda b, device, g: b,
-    )
+    _, snapshots = _fit_tiny(tmp_path, [0.3, 0.1, 0.4], epochs=5, keep_best="valid_loss", valid_every=2)
     assert len(snapshots) == 3  # epochs 2, 4 and 5
     rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
     assert [r["epoch"] for r in rows] == ["1", "2", "3", "4", "5"]
