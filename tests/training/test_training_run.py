@@ -298,8 +298,8 @@ def test_weights_written_before_a_config_field_existed_still_load_and_an_edited_
 
 
 def _fit_tiny(tmp_path, valid_losses, **config):
-    """``fit`` a one-weight model on two items for ``len`` epochs of ``config``; each validation returns the next of
-    ``valid_losses``. Returns (the result, the weights at each validation)."""
+    """``fit`` a one-weight model on two items under the ``TrainConfig`` fields ``config``; each validation
+    returns the next of ``valid_losses``. Returns (the result, the weights at each validation)."""
     import dataclasses
 
     from buds.training.config import TrainConfig
