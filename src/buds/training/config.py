@@ -250,8 +250,8 @@ POLICY_PRESETS: dict[str, dict] = {
         # approach (docs/learning.md); the 64x48 images were memorised (train loss 1e-4, validation 0.05) without it.
         image_shift_px=4,
         proprio_keys=(keys.EE_POSE, keys.TCP_OFFSET),  # p_t plus where the actor is relative to the stabilizer
-        # Validation passes every window of the validation demos (each frame seq_len times): every 5th epoch, it
-        # no longer costs a quarter (20 demos) to half (40) of π^a's training. Nothing selects on it.
+        # Validation passes every window of the validation demos (each frame seq_len times). Every 5th epoch:
+        # Marker Cap's π^a (20 demos) trained in 0.79-0.81 of the time, with the same weights. Nothing selects on it.
         valid_every=5,
     ),
 }
