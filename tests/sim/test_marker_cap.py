@@ -120,3 +120,33 @@ def test_grasps_from_seen_surfaces_close_at_the_oracle_height():
         assert abs(grasp[2] - oracle.point(key)[0][2]) < 5e-4, (key, grasp, oracle.point(key)[0])
         assert np.linalg.norm(grasp[:2] - oracle.point(key)[0][:2]) < 0.003
     env.close()
+
+
+def test_noisy_experts_labels_line_up_on_the_axis_while_its_approach_is_aimed_off_it():
+    """DART for the line-up: the demonstrating expert executes an approach aimed off the marker's axis, so its demos
+    visit off-axis states, but every recorded approach label heads for the axis. Labels that followed the aim would
+    teach π^a an offset it cannot see (the aim is drawn per segment) instead of the correction back to the axis."""
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=3)
+    task: MarkerCap = env.task
+    expert = task.make_actor_expert(np.random.default_rng(3 + 7919), noise=task.demo_noise)
+    across = []  # horizontal offset from the axis (m) before the step and after the label's step, in the last approach phase
+    act = expert.action
+
+    def action(scene):
+        phase = expert.phase
+        executed = act(scene)
+        i = task._held_index(scene, task.actor_arm, task._cap_names)
+        if phase == 2 and expert.phase == 2 and i is not None:
+            side = np.cross([0.0, 0.0, 1.0], scene.data.xmat[task._m_body[i]].reshape(3, 3)[:, 0])
+            tip, mouth = scene.data.site_xpos[task._tip_site[i]], scene.data.site_xpos[task._mouth_site[i]]
+            across.append([abs((p - tip) @ side) / np.linalg.norm(side) for p in (mouth, mouth + expert.clean_action)])
+        return executed
+
+    expert.action = action
+    result = run_scripted_episode(env, "oracle", expert)
+    env.close()
+    before, after = np.array(across).T
+    assert result.progress >= 0.95, result
+    assert before.max() > 0.002  # the executed approach went off the axis
+    assert np.all(after <= before + 1e-9) and after.mean() < 0.8 * before.mean()

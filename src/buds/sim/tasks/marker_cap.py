@@ -418,7 +418,10 @@ class MarkerCapExpert(ActorExpert):
     A noisy expert (the demonstrations) also aims its approach off the axis, by up to :data:`AIM_OFF_M` (across,
     and above), drawn per segment, and lines up before it pushes. Without it every demo arrived within 0.5 mm of
     the axis, so π^a never saw how to line up: its own approach ended 4–5 mm off and the cap jammed on the
-    shoulder. The clean expert (the oracle method) aims at the axis.
+    shoulder. The aim is executed but not taught (DART): the recorded label (``clean_action``) of every approach
+    step heads for the axis, so the demos visit off-axis states and say how to get back from each. Labels that
+    followed the aim, which π^a cannot see, held it 2–6 mm off the axis (Marker Cap BUDS 30.0 -> 55.0 %,
+    docs/learning.md). The clean expert (the oracle method) aims at the axis.
     """
 
     AIM_OFF_M = (0.005, 0.003)  # noisy expert: approach aim off the axis, at most (across in y, above in z)
@@ -450,13 +453,15 @@ class MarkerCapExpert(ActorExpert):
         lift = np.array([0.0, 0.0, self.LIFT_M])
         if self._start is None:
             self._start = mouth + lift
-        pre = tip + self.PRE_INSERT_M * axis + self._aim
+        pre = tip + self.PRE_INSERT_M * axis
         while self.phase < 3:
             goal = (self._start, pre + lift, pre)[self.phase]
-            if np.linalg.norm(goal - mouth) >= 0.002:
-                err = goal - mouth
-                step = err * min(1.0, self.APPROACH_SPEED_M / max(np.linalg.norm(err), 1e-12))
-                return self._noisy(step, self.APPROACH_SPEED_M)
+            aimed = goal + (self._aim if self.phase else 0.0)
+            if np.linalg.norm(aimed - mouth) >= 0.002:
+                # DART: the executed step heads for the aimed point, the recorded label for the axis.
+                executed = self._noisy(self._step_to(aimed - mouth), self.APPROACH_SPEED_M)
+                self.clean_action = self._step_to(goal - mouth)
+                return executed
             self.phase += 1
         e = mouth - tip
         lateral = e - (e @ axis) * axis
@@ -474,3 +479,7 @@ class MarkerCapExpert(ActorExpert):
         if n > speed:
             delta = delta * (speed / n)
         return self._noisy(delta, speed)
+
+    def _step_to(self, err: np.ndarray) -> np.ndarray:
+        """One approach step along ``err``, at most the approach speed."""
+        return err * min(1.0, self.APPROACH_SPEED_M / max(float(np.linalg.norm(err)), 1e-12))
