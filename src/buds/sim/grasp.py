@@ -1,9 +1,11 @@
 """Grasping by contact: a closing gripper whose pads both touch a body takes hold of it with a weld.
 
 Friction grasps of light objects are fragile in MuJoCo at a 2 ms step; the workcell instead switches on a weld
-equality (created inactive for every arm and graspable body) at the moment a closing gripper has both pads in
-contact with the body, at the relative pose they have then. Opening the gripper releases it. A gripper that
-closes next to an object, not on it, grasps nothing — grasp failures stay real.
+equality (created inactive for every arm and graspable body) once a closing gripper has both pads in contact
+with the body, at the relative pose they have then. The env checks at the end of each 100 ms control step, after
+the pads have closed at full force: an object touched off-centre has been pushed by then (a Marker Cap cap 3.4 mm
+off moved 3 cm, docs/learning.md). Opening the gripper releases it. A gripper that closes next to an object, not
+on it, grasps nothing — grasp failures stay real.
 """
 
 from __future__ import annotations
