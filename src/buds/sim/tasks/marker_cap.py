@@ -420,8 +420,8 @@ class MarkerCapExpert(ActorExpert):
     the axis, so π^a never saw how to line up: its own approach ended 4–5 mm off and the cap jammed on the
     shoulder. The aim is executed but not taught (DART): the recorded label (``clean_action``) of every approach
     step heads for the axis, so the demos visit off-axis states and say how to get back from each, instead of
-    teaching an aim π^a cannot see. Measured: BUDS 44.4 against 40.6 % (3 training seeds each, 20 trials per
-    seed), within the seeds' spread (docs/learning.md). The clean expert (the oracle method) aims at the axis.
+    teaching an aim π^a cannot see. Measured: BUDS 53.6 against 44.7 % (3 training seeds each, 40 trials per
+    seed), about one standard error (docs/learning.md). The clean expert (the oracle method) aims at the axis.
     """
 
     AIM_OFF_M = (0.005, 0.003)  # noisy expert: approach aim off the axis, at most (across in y, above in z)
