@@ -181,3 +181,28 @@ def test_variants_differ_in_dynamics_and_look():
 @pytest.mark.parametrize("variant", ["easy", "hard"])
 def test_oracle_succeeds_on_every_variant(variant):
     assert _episode("oracle", 3, variant).progress >= 0.95
+
+
+def test_when_fk_looks_for_the_next_plate_no_arm_or_grinder_covers_a_plate():
+    """Restabilizing, the actor parks and the stabilizer carries the grinder back to where it took it before the
+    keypoint camera looks: held over the last plate, grinder and arms covered it and often the next plate too,
+    and the next plate in colour order cannot be told from an image that does not show the plates."""
+    env = BudsEnv("pepper_grinder", cameras=())
+    env.reset(seed=10000)
+    robot, looks = SimRobot(env, {}), []
+
+    def at_stabilize(phase):  # the moment f^k looks
+        if phase != "stabilize":
+            return
+        cam = env.camera(env.task.keypoint_camera)
+        _, depth = env.render_camera(env.task.keypoint_camera)
+        px, z = cam.project(np.stack([env.task.plate_point(k) for k in range(3)]))
+        seen = depth[np.floor(px[:, 1]).astype(int), np.floor(px[:, 0]).astype(int)]
+        looks.append(np.abs(seen - z) < 0.01)
+
+    robot.roles.phase_listeners.append(at_stabilize)
+    result = run_scripted_episode(env, "oracle", env.task.make_actor_expert(np.random.default_rng(0)), robot=robot)
+    env.close()
+    assert result.progress == 1.0
+    assert len(looks) == 3, looks  # the first hold and two restabilizes
+    assert np.all(looks), looks

@@ -51,6 +51,8 @@ class Roles:
         # An arm that already holds something (a task's pre-grasp) keeps its gripper closed.
         self._grip = {arm: arms.holding(arm) for arm in ARMS}
         self.hold_point: np.ndarray | None = None
+        # Where a carrying stabilizer took its object: it carries it back there to clear the view (``release``).
+        self._start_pos = arms.tcp_pose(self.stabilizer)[0].copy()
         self.done = False
         # What the arms are doing, for observers (recorders label steps by it): "idle", "stabilize" (the
         # stabilizer moving to a point and grasping), "release", "park", "actor_grasp", "act".
@@ -161,24 +163,41 @@ class Roles:
         """Stabilizer of a ``stabilizer_carries`` task: bring the object it holds to the point's carry pose."""
         if not self.arms.holding(self.stabilizer):
             return MoveResult(False, 0, "stabilizer holds nothing to carry")
+        self._actor_lets_go()
+        pos, rot = self.spec.carry_pose(point)
+        return self._carry(pos, rot, tol_m=0.002)
+
+    def _actor_lets_go(self) -> None:
+        """Before a carry: carrying what the actor holds would close a chain through both arms."""
         if self.arms.holding(self.actor):
-            # The actor lets go first: carrying what it holds would close a chain through both arms.
             self.set_gripper(self.actor, False)
             tcp, _ = self.arms.tcp_pose(self.actor)
             self.move(self.actor, tcp + np.array([0.0, 0.0, APPROACH_HEIGHT_M]), max_steps=6, tol_m=0.02)
-        pos, rot = self.spec.carry_pose(point)
-        result = self.move(self.stabilizer, pos, rot, max_steps=CARRY_MAX_STEPS)
+
+    def _carry(self, pos: np.ndarray, rot: np.ndarray, tol_m: float) -> MoveResult:
+        """Carrying stabilizer: move its TCP, and the object it holds, to ``pos``, ``rot``."""
+        result = self.move(self.stabilizer, pos, rot, max_steps=CARRY_MAX_STEPS, tol_m=tol_m)
         if result.success and not self.arms.holding(self.stabilizer):
             return MoveResult(False, result.steps, "dropped the carried object")
         return result
 
     def release(self) -> MoveResult:
-        """Stabilizer: open, leave hold mode, lift clear and park (a carrying stabilizer only leaves hold mode)."""
+        """Stabilizer: open, leave hold mode, lift clear and park, out of the keypoint camera's view.
+
+        A carrying stabilizer (``Task.stabilizer_carries``) keeps its object: it leaves hold mode, the actor lets go
+        and parks, and the stabilizer carries the object back to where it took it, at carry height. Held over the
+        last point, the two arms would cover the scene (Pepper Grinder: the next plate) from the overhead camera
+        when f^k looks for the next point."""
         self.phase = "release"
         self.arms.hold(self.stabilizer, False)
         self.hold_point = None
         if self.spec.stabilizer_carries:
-            return MoveResult(True, 0)
+            if not self.arms.holding(self.stabilizer):
+                return MoveResult(True, 0)
+            self._actor_lets_go()
+            self.park(self.actor)  # hovering over the old point, it too would cover the scene
+            self.phase = "release"
+            return self._carry(*self.spec.carry_pose(self._start_pos), tol_m=0.01)
         self.set_gripper(self.stabilizer, False)
         self.lift(self.stabilizer)
         # Out of the keypoint camera's view, so the next stabilizing point is predicted from a clear image.
