@@ -32,7 +32,10 @@ if TYPE_CHECKING:
 R_SIDE = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 PLATE_COLOURS = {"yellow": "0.95 0.80 0.12 1", "pink": "0.92 0.30 0.62 1", "blue": "0.18 0.38 0.92 1"}
 PLATE_ORDER = ("yellow", "pink", "blue")
-PLATE_RADIUS_M = 0.055
+PLATE_RADIUS_M = 0.07
+# The pepper lands around the grinder's base: its disc reaches well beyond the grinder (radius 0.024–0.030 m), so
+# the cameras see it while the grinder is over the plate, and the plate's colour shows as a ring around it.
+PEPPER_RADIUS_M = 0.045
 PLATE_HALF_THICKNESS_M = 0.004
 PLATE_TOP_M = 2 * PLATE_HALF_THICKNESS_M
 COUNT_RADIUS_M = 0.035  # grinder axis within this of the plate centre: the pepper lands on the plate
@@ -44,7 +47,7 @@ GRIND_RAD = 4 * np.pi  # two full turns of the top (either direction) grind one 
 # The centre of each plate darkens as pepper lands on it: what a camera (and f^r) sees of the grinding.
 PEPPER_NONE = np.array([0.97, 0.97, 0.95, 1.0])
 PEPPER_FULL = np.array([0.16, 0.13, 0.11, 1.0])
-PLATE_SPACING_M = 0.15
+PLATE_SPACING_M = 0.17
 # Time constant of the hinge's friction constraint: MuJoCo's default (0.02 s) makes dry friction so soft that, on a
 # top of small inertia, it lets the top slip past a free body that should turn along with it; 2·dt is near-rigid.
 TWIST_SOLREF = "0.004 1"
@@ -163,7 +166,7 @@ class PepperGrinder(Task):
         plates = "".join(
             f'<body name="plate_{c}" mocap="true" pos="{0.1 * k} 0.8 {PLATE_HALF_THICKNESS_M}">'
             f'<geom type="cylinder" size="{PLATE_RADIUS_M} {PLATE_HALF_THICKNESS_M}" rgba="{rgba}" class="object"/>'
-            f'<geom name="plate_{c}/pepper" type="cylinder" size="{PLATE_RADIUS_M * 0.6} 0.0005" '
+            f'<geom name="plate_{c}/pepper" type="cylinder" size="{PEPPER_RADIUS_M} 0.0005" '
             f'pos="0 0 {PLATE_HALF_THICKNESS_M}" rgba="{_rgba(PEPPER_NONE)}" class="visual"/>'
             "</body>"
             for k, (c, rgba) in enumerate(PLATE_COLOURS.items())
