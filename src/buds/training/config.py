@@ -262,13 +262,16 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap); strong
     # colour augmentation and 16 epochs for unseen objects (Marker Cap hard, oracle π^a: 3.3 -> 36.7 %; with the
-    # paper's augmentation 16 epochs alone lost the point on 20 of 30 hard images; docs/learning.md).
+    # paper's augmentation 16 epochs alone lost the point on 20 of 30 hard images; docs/learning.md). A cosine
+    # decay: at a constant rate the last epoch could be one that lost the point (Pepper Grinder held-out in region
+    # 0.92 / 0.97 -> 1.00 / 1.00 over two seeds; BUDS 76.7 -> 100.0 %, 20 trials).
     ("keypoint", "quick"): {
         **_IMAGE_QUICK,
         "augment_factor": 10,
         "refine_crop": 64,
         "colour_augment": "strong",
         "epochs": 16,
+        "lr_schedule": "cosine",
     },
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     # quick: not f^k's strong colour: it put more held-out grasp points in region (Marker Cap seen / easy / hard 0.57 /
