@@ -61,6 +61,8 @@ class TaskSpec:
             (``ImageTrainConfig.colour_augment``; ``""``: the preset's). A task whose target is told by its colour
             sets ``"paper"``: Pepper Grinder's next plate is the next colour in the order, and with colours drawn
             from the whole hue circle its f^k put 16 of 30 held-out points on another plate.
+        keypoint_lr_schedule: the learning-rate schedule f^k trains with on this task (``TrainConfig.lr_schedule``;
+            ``""``: the preset's). Pepper Grinder's f^k, on the paper's colour table, sets ``"cosine"``.
         acting_crops: extra image inputs of the quick preset's acting policy π^a (``PolicyTrainConfig.crops``,
             :data:`buds.models.image.Crop`): parts of a policy camera's stored image, seen at that image's full
             resolution instead of the policy's 64×48 (``()``: none). The paper preset takes none.
@@ -83,6 +85,7 @@ class TaskSpec:
     keypoint_camera: ClassVar[str] = "overhead"
     keypoint_min_width: ClassVar[int] = 0
     keypoint_colour_augment: ClassVar[str] = ""
+    keypoint_lr_schedule: ClassVar[str] = ""
     acting_crops: ClassVar[tuple] = ()
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"

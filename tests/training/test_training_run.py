@@ -225,8 +225,11 @@ def test_cli_train_keypoint_takes_the_colour_augmentation_of_the_datas_task(tmp_
     out = tmp_path / "run"
     args = ["train", "keypoint", "--data", str(data), "--out", str(out), "--epochs", "1", "--no-progress", *flag]
     assert main(args) == 0
-    assert json.loads((out / "config.json").read_text())["train"]["colour_augment"] == colour
-    assert ("pepper_grinder sets colour_augment=paper" in capsys.readouterr().out) == (colour == "paper")
+    train = json.loads((out / "config.json").read_text())["train"]
+    assert train["colour_augment"] == colour
+    assert train["lr_schedule"] == ("cosine" if colour == "paper" else "constant")  # Pepper Grinder's own schedule
+    said = "pepper_grinder sets colour_augment=paper, lr_schedule=cosine"
+    assert (said in capsys.readouterr().out) == (colour == "paper")
 
 
 def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to_fine(files, tmp_path):

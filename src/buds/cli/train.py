@@ -70,8 +70,8 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _task_overrides(kind: str, data: str, preset: str, policy: str) -> dict:
-    """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment``,
-    ``TaskSpec.acting_crops``), said aloud."""
+    """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment`` and
+    ``keypoint_lr_schedule``, ``TaskSpec.acting_crops``), said aloud."""
     from pathlib import Path
 
     from buds.data.episodes import read_env_meta

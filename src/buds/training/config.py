@@ -262,16 +262,15 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap); strong
     # colour augmentation and 16 epochs for unseen objects (Marker Cap hard, oracle π^a: 3.3 -> 36.7 %; with the
-    # paper's augmentation 16 epochs alone lost the point on 20 of 30 hard images; docs/learning.md). A cosine
-    # decay: at a constant rate the last epoch could be one that lost the point (Pepper Grinder held-out in region
-    # 0.92 / 0.97 -> 1.00 / 1.00 over two seeds; BUDS 76.7 -> 100.0 %, 20 trials).
+    # paper's augmentation 16 epochs alone lost the point on 20 of 30 hard images; docs/learning.md). A constant
+    # rate: with a cosine decay Marker Cap's strong-colour f^k underfit (held-out in region 1.00 / 1.00 / 0.70 ->
+    # 0.60 / 0.30 / 0.37 on seen / easy / hard); Pepper Grinder's decays (TaskSpec.keypoint_lr_schedule).
     ("keypoint", "quick"): {
         **_IMAGE_QUICK,
         "augment_factor": 10,
         "refine_crop": 64,
         "colour_augment": "strong",
         "epochs": 16,
-        "lr_schedule": "cosine",
     },
     ("grasp", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     # quick: not f^k's strong colour: it put more held-out grasp points in region (Marker Cap seen / easy / hard 0.57 /
@@ -304,15 +303,17 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 
 
 def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
-    """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment``, and
+    """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment`` and
+    ``keypoint_lr_schedule``, and
     for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
     if task not in task_names():
         return {}
     spec = make_task(task)
-    if kind == "keypoint" and spec.keypoint_colour_augment:
-        return {"colour_augment": spec.keypoint_colour_augment}
+    if kind == "keypoint":
+        fields = {"colour_augment": spec.keypoint_colour_augment, "lr_schedule": spec.keypoint_lr_schedule}
+        return {k: v for k, v in fields.items() if v}
     if kind == "acting" and preset == "quick" and policy == DEFAULT_POLICY and spec.acting_crops:
         return {"crops": tuple(spec.acting_crops)}
     return {}

@@ -146,6 +146,9 @@ class PepperGrinder(Task):
     )
     policy_cameras = ("overhead", "side")
     keypoint_colour_augment = "paper"  # the plates are ground in order of colour: f^k must see the colours
+    # At a constant rate f^k's validation error jumped between epochs and the last was saved: held-out in region
+    # 0.92 / 0.97 -> 1.00 / 1.00 with a cosine decay (two seeds), BUDS 76.7 -> 100.0 % (20 trials).
+    keypoint_lr_schedule = "cosine"
     actor_space = "rpy"
     variants = ("train", "easy", "hard")
     max_steps = 360
