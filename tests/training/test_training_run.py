@@ -227,9 +227,11 @@ def test_cli_train_keypoint_takes_the_colour_augmentation_of_the_datas_task(tmp_
     assert main(args) == 0
     train = json.loads((out / "config.json").read_text())["train"]
     assert train["colour_augment"] == colour
-    assert train["lr_schedule"] == ("cosine" if colour == "paper" else "constant")  # Pepper Grinder's own schedule
-    said = "pepper_grinder sets colour_augment=paper, lr_schedule=cosine"
-    assert (said in capsys.readouterr().out) == (colour == "paper")
+    # Pepper Grinder's own schedule, kept when the colour flag overrides its colour augmentation
+    assert train["lr_schedule"] == ("cosine" if task == "pepper_grinder" else "constant")
+    said = capsys.readouterr().out
+    assert ("pepper_grinder sets colour_augment=paper, lr_schedule=cosine" in said) == (colour == "paper")
+    assert ("pepper_grinder sets lr_schedule=cosine" in said) == (flag != [])
 
 
 def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to_fine(files, tmp_path):

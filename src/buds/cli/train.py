@@ -61,17 +61,20 @@ def main(args: argparse.Namespace) -> int:
         if args.kind not in ("keypoint", "grasp", "restab"):
             raise ConfigError(f"--colour-augment is for the image models (keypoint, grasp, restab), not {args.kind}")
         overrides["colour_augment"] = args.colour_augment
-    if (args.kind == "keypoint" and args.colour_augment is None) or args.kind == "acting":
-        overrides |= _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY)
+    if args.kind in ("keypoint", "acting"):  # a flag given on the command line wins over the task's value
+        overrides = (
+            _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY, overrides) | overrides
+        )
     result = run(preset_config(args.kind, args.preset, **overrides))
     if result.metrics:
         print("final validation: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items()))
     return 0
 
 
-def _task_overrides(kind: str, data: str, preset: str, policy: str) -> dict:
+def _task_overrides(kind: str, data: str, preset: str, policy: str, given: dict) -> dict:
     """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``TaskSpec.acting_crops``), said aloud."""
+    ``keypoint_lr_schedule``, ``TaskSpec.acting_crops``), said aloud; those ``given`` on the command line are left
+    out."""
     from pathlib import Path
 
     from buds.data.episodes import read_env_meta
@@ -86,7 +89,10 @@ def _task_overrides(kind: str, data: str, preset: str, policy: str) -> dict:
     except DatasetError:
         return {}  # not a file of this kind: the trainer says what is wrong with it
     found = [task_overrides(kind, t, preset, policy) for t in tasks if isinstance(t, str)]
-    if len(found) != 1 or not found[0]:
+    if len(found) != 1:
+        return {}
+    found[0] = {k: v for k, v in found[0].items() if k not in given}
+    if not found[0]:
         return {}
     print(f"buds train {kind}: {tasks[0]} sets " + ", ".join(f"{k}={v}" for k, v in found[0].items()))
     return found[0]
