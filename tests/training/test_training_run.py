@@ -436,3 +436,46 @@ def test_cli_train_acting_takes_the_crops_of_the_datas_task(tmp_path, capsys, mo
     assert json.loads((out / "config.json").read_text())["train"]["crops"] == [list(crop)]
     assert "marker_cap sets crops=" in capsys.readouterr().out
     assert main([*args, "--no-progress", "--policy", "chunk", "--out", str(tmp_path / "chunk")]) == 0  # no crops
+
+
+def test_fine_proprio_feeds_tanh_of_the_named_key_beside_its_z_score_in_training_and_at_run_time(files, tmp_path):
+    run(_config("acting", files, tmp_path, fine_proprio=(("tcp_offset", 0.005),)))
+    model, config = load_model(tmp_path)
+    assert config.fine_proprio == (("tcp_offset", 0.005),)
+    # ee_pose (3-D in the synthetic data) comes first, so tcp_offset is entries 3:6 of the proprio vector.
+    assert model.config.proprio_keys == ("ee_pose", "tcp_offset") and model.config.fine_inputs == ((3, 6, 0.005),)
+    seen = []
+    hook = model.rnn.register_forward_hook(lambda m, inputs, out: seen.append(inputs[0]))
+    obs = {
+        "overhead_rgb": np.zeros((48, 64, 3), np.uint8),
+        "wrist_rgb": np.zeros((48, 64, 3), np.uint8),
+        "ee_pose": np.zeros(3, np.float32),
+        "tcp_offset": np.array([0.0025, -0.5, 0.0], np.float32),
+    }
+    policy = BCRNNPolicy(model)
+    policy.reset()
+    assert np.all(np.isfinite(policy.act(obs)))
+    hook.remove()
+    # The LSTM's last three inputs are tanh(offset / 5 mm): 2.5 mm -> tanh(0.5), half a metre saturates.
+    assert torch.allclose(seen[0][0, 0, -3:], torch.tensor([np.tanh(0.5), -1.0, 0.0], dtype=torch.float32), atol=1e-6)
+    assert seen[0].shape[-1] == model.rnn.input_size == 2 * 64 + 6 + 3
+
+
+def test_fine_proprio_of_a_key_the_policy_does_not_read_or_without_a_positive_scale_is_refused(files, tmp_path):
+    with pytest.raises(ConfigError, match="not among the policy's proprio keys"):
+        run(_config("acting", files, tmp_path, fine_proprio=(("side_offset", 0.005),)))
+    with pytest.raises(ConfigError, match="must be > 0"):
+        preset_config("acting", "quick", data="d.hdf5", out="o", fine_proprio=(("tcp_offset", 0.0),))
+    with pytest.raises(ConfigError, match="give \\(\\(key, scale\\)"):
+        preset_config("acting", "quick", data="d.hdf5", out="o", fine_proprio=("tcp_offset",))
+    with pytest.raises(ConfigError, match="policy chunk takes no fine_proprio"):
+        chunk = preset_config(
+            "acting",
+            "quick",
+            data=str(files["acting"]),
+            out=str(tmp_path),
+            policy="chunk",
+            progress=False,
+            fine_proprio=(("tcp_offset", 0.005),),
+        )
+        run(chunk)

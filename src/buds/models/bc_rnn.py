@@ -46,9 +46,19 @@ class BCRNNConfig:
     num_modes: int = 5
     min_std: float = 1e-4
     crops: tuple = ()  # image inputs among ``cameras`` cut from a camera's image (buds.models.image.Crop)
+    # Proprio entries also fed at a fine scale: ((start, stop, scale), ...) -> tanh(proprio[start:stop] / scale).
+    fine_inputs: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "crops", check_crops(self.crops, "BCRNNConfig.crops"))
+        fine = tuple((int(a), int(b), float(s)) for a, b, s in self.fine_inputs)
+        for a, b, s in fine:
+            if not (0 <= a < b <= self.proprio_dim and s > 0):
+                raise ConfigError(
+                    f"BCRNNConfig.fine_inputs entry {(a, b, s)}: need 0 <= start < stop <= proprio_dim "
+                    f"({self.proprio_dim}) and scale > 0"
+                )
+        object.__setattr__(self, "fine_inputs", fine)
         if self.head not in HEADS:
             raise ConfigError(f"BCRNNConfig.head={self.head!r}; allowed: {', '.join(HEADS)}")
         for name in (
@@ -76,7 +86,10 @@ class BCRNN(PolicyNormalization):
         self.config = config
         c = config
         self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width) for cam in c.cameras})
-        self.rnn = nn.LSTM(c.feature_dim * len(c.cameras) + c.proprio_dim, c.rnn_hidden, c.rnn_layers, batch_first=True)
+        fine_dim = sum(b - a for a, b, _ in c.fine_inputs)
+        self.rnn = nn.LSTM(
+            c.feature_dim * len(c.cameras) + c.proprio_dim + fine_dim, c.rnn_hidden, c.rnn_layers, batch_first=True
+        )
         out = c.action_dim if c.head == "deterministic" else c.num_modes * (2 * c.action_dim + 1)
         self.decoder = nn.Linear(c.rnn_hidden, out)
         self.register_normalization(c.action_dim, c.proprio_dim)
@@ -91,6 +104,7 @@ class BCRNN(PolicyNormalization):
         b, t = proprio.shape[:2]
         feats = [self.encoders[cam](images[cam].flatten(0, 1)).reshape(b, t, -1) for cam in self.config.cameras]
         feats.append(self.normalize_proprio(proprio))
+        feats.extend(torch.tanh(proprio[..., a:b] / s) for a, b, s in self.config.fine_inputs)
         out, hidden = self.rnn(torch.cat(feats, dim=-1), hidden)
         raw = self.decoder(out)
         if self.config.head == "deterministic":

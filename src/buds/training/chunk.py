@@ -103,6 +103,10 @@ def run(config: ChunkTrainConfig) -> TrainResult:
     """Train on the episode file ``config.data``; write the run folder ``config.out``; return the result."""
     if config.crops:
         raise ConfigError(f"policy chunk takes no crops (crops={config.crops}); use policy bc_rnn or drop them")
+    if config.fine_proprio:
+        raise ConfigError(
+            f"policy chunk takes no fine_proprio (fine_proprio={config.fine_proprio}); use policy bc_rnn or drop it"
+        )
     data = read_policy_data(config)
     arch = ChunkConfig(
         cameras=data.cameras,

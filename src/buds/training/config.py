@@ -172,10 +172,22 @@ class PolicyTrainConfig(TrainConfig):
     image_shift_px: int = 0  # random shift of each training window's images by up to this many pixels (0: none)
     # Extra image inputs cut from a camera's stored image (buds.models.image.Crop): (name, camera, u0, v0, u1, v1).
     crops: tuple = ()
+    # Proprio keys the network also sees at a fine scale, as tanh(value / scale) with scale in the key's units:
+    # ((key, scale), ...). A z-scored offset spans the whole approach, so the millimetres of a line-up are a
+    # small fraction of one standard deviation; the tanh puts them at order one (docs/learning.md, ninth pass).
+    fine_proprio: tuple = ()
 
     def __post_init__(self):
         super().__post_init__()
         name = type(self).__name__
+        try:
+            fine = tuple((str(k), float(s)) for k, s in self.fine_proprio)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name}.fine_proprio={self.fine_proprio!r}; give ((key, scale), ...)") from None
+        object.__setattr__(self, "fine_proprio", fine)
+        for key, scale in fine:
+            if not scale > 0:
+                raise ConfigError(f"{name}.fine_proprio: scale of {key!r} is {scale}; it must be > 0")
         if self.kind not in POLICY_KINDS:
             raise ConfigError(f"{name}.kind={self.kind!r}; allowed: {', '.join(POLICY_KINDS)}")
         if self.policy != self.policy_name:

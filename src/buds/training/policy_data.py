@@ -8,7 +8,7 @@ import numpy as np
 
 from buds import keys
 from buds.data.episodes import Episode, read_episodes, read_split
-from buds.errors import DatasetError
+from buds.errors import ConfigError, DatasetError
 from buds.models.normalization import PolicyNormalization
 from buds.training.config import PolicyTrainConfig
 from buds.training.datasets import proprio_array
@@ -49,6 +49,23 @@ class PolicyData:
             np.concatenate([ep.actions for ep in self.train]).astype(np.float32),
             np.concatenate([proprio_array(ep, self.proprio_keys).numpy() for ep in self.train]),
         )
+
+    def fine_inputs(self, fine_proprio: tuple) -> tuple[tuple[int, int, float], ...]:
+        """``config.fine_proprio`` ((key, scale), ...) as slices of the concatenated proprio vector:
+        ((start, stop, scale), ...) for :class:`buds.models.bc_rnn.BCRNNConfig`.
+
+        Raises:
+            ConfigError: a key that is not among :attr:`proprio_keys`.
+        """
+        sizes = [proprio_array(self.train[0], (k,)).shape[1] for k in self.proprio_keys]
+        starts = dict(zip(self.proprio_keys, np.cumsum([0, *sizes[:-1]]).tolist(), strict=True))
+        ends = {k: starts[k] + n for k, n in zip(self.proprio_keys, sizes, strict=True)}
+        unknown = [k for k, _ in fine_proprio if k not in starts]
+        if unknown:
+            raise ConfigError(
+                f"fine_proprio names {unknown}, which are not among the policy's proprio keys {self.proprio_keys}"
+            )
+        return tuple((starts[k], ends[k], scale) for k, scale in fine_proprio)
 
 
 def read_policy_data(config: PolicyTrainConfig) -> PolicyData:
