@@ -24,6 +24,7 @@ COMMANDS = (
     "buds.cli.data",
     "buds.cli.train",
     "buds.cli.eval",
+    "buds.cli.select",
     "buds.cli.calibrate",
     "buds.cli.teleop",
     "buds.cli.annotate",
