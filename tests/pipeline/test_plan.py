@@ -2,7 +2,7 @@
 
 import pytest
 
-from buds.errors import UnknownNameError
+from buds.errors import ConfigError, UnknownNameError
 from buds.pipeline.plan import DATASETS, MODELS, benchmark_tasks, datasets_for, models_for, rows_for
 
 
@@ -129,3 +129,42 @@ def test_a_tasks_acting_crops_reach_its_quick_bc_rnn_acting_policies_only(tmp_pa
     assert config("acting", preset="paper").crops == ()  # the paper's inputs stay the paper's
     assert config("acting", acting={"policy": "chunk"}).crops == ()  # chunk takes none
     assert config("bc_stabilizer").crops == () and config("monolithic").crops == ()
+
+
+def test_acting_seeds_train_one_pi_a_per_seed_then_select_after_every_training(tmp_path):
+    from buds.evaluation.select import SELECTION_FILE
+    from buds.pipeline.dryrun import plan_text
+    from buds.pipeline.estimate import EVAL_S_PER_TRIAL, TRAIN_S, estimate_items
+    from buds.pipeline.items import done_file, train_items
+    from buds.pipeline.reproduce import ReproduceConfig, train_job_for
+    from buds.training import preset_config
+
+    one = ReproduceConfig(preset="quick", out=tmp_path)
+    three = ReproduceConfig(preset="quick", out=tmp_path, acting_seeds=3)
+    assert [i.name for i in train_items(one, "marker_cap")] == list(MODELS)  # 1: as before, no selection
+    items = train_items(three, "marker_cap")
+    names = [i.name for i in items]
+    assert names[-1] == "acting" and items[-1].kind == "select"  # after every training of the task
+    assert [n for n in names if n.startswith("acting_seed")] == ["acting_seed0", "acting_seed1", "acting_seed2"]
+    assert set(names) - {"acting_seed0", "acting_seed1", "acting_seed2"} == set(MODELS)
+
+    def config(c, name):
+        j = train_job_for(c, next(i for i in train_items(c, "marker_cap") if i.name == name))
+        return preset_config(j.kind, j.preset, **j.overrides)
+
+    plain = config(one, "acting")
+    for k in range(3):
+        cand = config(three, f"acting_seed{k}")
+        assert cand.seed == k and cand.data == plain.data and cand.out.endswith(f"acting_seed{k}")
+        assert {f: getattr(cand, f) for f in ("steps_per_epoch", "epochs", "lr")} == {
+            f: getattr(plain, f) for f in ("steps_per_epoch", "epochs", "lr")
+        }  # the same π^a training, only the seed differs
+    assert done_file(tmp_path, items[-1]).name == SELECTION_FILE  # a copied metrics.json does not mark it done
+    est = estimate_items(three, items)
+    assert est[items[-1].key].seconds == 3 * 20 * EVAL_S_PER_TRIAL["buds"] / 2  # 3 candidates × 20 trials, 2 workers
+    assert est[items[names.index("acting_seed2")].key].seconds == TRAIN_S["quick"]["acting"]
+    assert "π^a of 3 seeds, 20 trials each" in plan_text(three)
+    with pytest.raises(ConfigError, match="acting_seeds=0"):
+        ReproduceConfig(acting_seeds=0)
+    with pytest.raises(ConfigError, match="selection_trials=0"):
+        ReproduceConfig(acting_seeds=2, selection_trials=0)

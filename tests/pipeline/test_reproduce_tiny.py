@@ -72,3 +72,43 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
     assert set(profiled["units"]) == {"eval/marker_cap/oracle__train"}
     assert profiled["stages"]["eval"]["physics"] > 0 and profiled["stages"]["eval"]["rendering"] > 0
     assert "Inside the stages" in (out / "report.md").read_text()
+
+
+def test_reproduce_tiny_selects_pi_a_among_its_seeds_by_rollouts(tmp_path):
+    out = tmp_path / "rep"
+    config = ReproduceConfig(
+        tasks=("marker_cap",), preset="tiny", out=out, workers=1, videos=False, only_methods=("buds",),
+        progress=False, acting_seeds=2,
+    )  # fmt: skip
+    results = run(config)
+    models = out / "models" / "marker_cap"
+    record = json.loads((models / "acting" / "selection.json").read_text())
+    names = [c["candidate"].rsplit("/", 1)[-1] for c in record["candidates"]]
+    assert names == ["acting_seed0", "acting_seed1"] and record["trials"] == 2 and record["seeds"] == [1000, 1002]
+    chosen = record["chosen"].rsplit("/", 1)[-1]
+    best = max(record["candidates"], key=lambda c: c["mean"])["mean"]
+    assert record["candidates"][names.index(chosen)]["mean"] == best
+    kept = (models / "acting" / "model.safetensors").read_bytes()
+    assert kept == (models / chosen / "model.safetensors").read_bytes()  # the buds rows ran with the kept one
+    assert (models / "acting_seed0" / "model.safetensors").read_bytes() != (
+        models / "acting_seed1" / "model.safetensors"
+    ).read_bytes()  # two seeds, two policies
+    assert results["selection"]["marker_cap"]["chosen"] == record["chosen"]
+    assert "## π^a chosen by rollouts" in (out / "report.md").read_text()
+    assert results["stages"]["train/marker_cap/acting"]["wall_s"] > 0
+    again = run(config)  # reused: neither trained nor selected again
+    assert again["stages"]["train/marker_cap/acting"]["reused"] and again["wall_s"] < 30
+
+
+def test_an_acting_model_trained_without_selection_is_not_overwritten(tmp_path):
+    from buds.errors import ConfigError
+    from buds.pipeline.reproduce import train_stage
+
+    config = ReproduceConfig(tasks=("marker_cap",), preset="tiny", out=tmp_path, only_methods=("buds",),
+                             progress=False, acting_seeds=2)  # fmt: skip
+    plain = tmp_path / "models" / "marker_cap" / "acting"
+    plain.mkdir(parents=True)
+    (plain / "metrics.json").write_text("{}")
+    with pytest.raises(ConfigError, match="without selection"):
+        train_stage(config, "marker_cap", {})
+    assert (plain / "metrics.json").read_text() == "{}"

@@ -56,6 +56,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "reuse the acting and acting_40 models) and report BUDS success against N (default: no curve)",
     )
     p.add_argument(
+        "--acting-seeds",
+        type=count,
+        default=1,
+        metavar="K",
+        help="train π^a with K seeds and keep the one BUDS does best with on selection seeds 101000+, apart from "
+        "the report's (default 1: one π^a, no selection; each more seed costs one π^a training)",
+    )
+    p.add_argument(
+        "--selection-trials",
+        type=count,
+        default=None,
+        help="BUDS trials per π^a candidate of that selection (default 20; tiny: 2)",
+    )
+    p.add_argument(
         "--jobs",
         type=workers,
         default=1,
@@ -99,6 +113,8 @@ def main(args: argparse.Namespace) -> int:
         profile=args.profile,
         ray=args.ray,
         demos=args.demos,
+        acting_seeds=args.acting_seeds,
+        selection_trials=args.selection_trials,
     )
     if args.dry_run:
         from buds.pipeline.dryrun import plan_text

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 from buds.pipeline.estimate import estimate_items, makespan
 from buds.pipeline.items import STAGES, StageItem, stage_items
-from buds.pipeline.plan import curve_rows
+from buds.pipeline.plan import SELECT_KIND, curve_rows
 from buds.pipeline.progress import clock_text
 
 if TYPE_CHECKING:
@@ -16,9 +16,11 @@ if TYPE_CHECKING:
 SOURCE_MARK = {"recorded": "done, reused", "previous run": "from a like item in --out", "built-in": "built-in"}
 
 
-def _what(item: StageItem) -> str:
+def _what(config: ReproduceConfig, item: StageItem) -> str:
     if item.stage == "collect":
         return f"{item.count} items" + (" (first of acting_40)" if item.kind == "subset" else f" ({item.kind})")
+    if item.kind == SELECT_KIND:
+        return f"π^a of {config.acting_seeds} seeds, {config.n_selection_trials} trials each"
     if item.stage == "train":
         return f"kind {item.kind}"
     return f"{item.count} trials"
@@ -41,14 +43,15 @@ def plan_text(config: ReproduceConfig) -> str:
             mine = [i for i in items if i.task == task and i.stage == stage]
             if not mine:
                 continue
-            todo = [estimates[i.key].seconds for i in mine if not estimates[i.key].reused]
-            wall = makespan(todo, config.jobs if stage == "train" else 1)
+            todo = [estimates[i.key].seconds for i in mine if not estimates[i.key].reused and i.kind != SELECT_KIND]
+            after = [estimates[i.key].seconds for i in mine if not estimates[i.key].reused and i.kind == SELECT_KIND]
+            wall = makespan(todo, config.jobs if stage == "train" else 1) + sum(after)  # selection: after them
             run_s += wall
             lines.append(f"  {stage} ({len(mine)}): ~{clock_text(wall)} to run")
             for item in mine:
                 est = estimates[item.key]
                 lines.append(
-                    f"    {item.name:<36} {_what(item):<30} ~{clock_text(est.seconds):>7}  [{SOURCE_MARK[est.source]}]"
+                    f"    {item.name:<36} {_what(config, item):<30} ~{clock_text(est.seconds):>7}  [{SOURCE_MARK[est.source]}]"
                 )
         if config.demos:
             rows = curve_rows(task, config.demos)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from buds.pipeline.items import StageItem, done_file
-from buds.pipeline.plan import DATASETS, acting_sets
+from buds.pipeline.plan import DATASETS, SELECT_KIND, acting_sets, candidate_seed
 from buds.pipeline.times import item_record
 
 if TYPE_CHECKING:
@@ -88,8 +88,13 @@ def _builtin(config: ReproduceConfig, item: StageItem) -> float:
 
     if item.stage == "collect":
         return item.count * COLLECT_S_PER_ITEM.get(item.kind, DEFAULT_S["collect"])
+    if item.stage == "train" and item.kind == SELECT_KIND:  # BUDS trials per candidate
+        trials = config.acting_seeds * config.n_selection_trials
+        return trials * EVAL_S_PER_TRIAL["buds"] * EVAL_WORKERS_MEASURED / max(1, min(config.workers, trials))
     if item.stage == "train":
-        table = TRAIN_S.get(config.preset, TRAIN_S["quick"])  # paper: not measured here, quick's as a floor
+        table = TRAIN_S.get(config.preset, TRAIN_S["quick"])
+        if candidate_seed(item.name) is not None:  # one of π^a's seeds: π^a's training
+            return table["acting"]  # paper: not measured here, quick's as a floor
         n = acting_sets(config.demos).get(item.name)
         if item.name not in table and n is not None:
             # π^a on the first n demos: its steps are fixed, its data loading and validation grow with n; linear
@@ -118,7 +123,7 @@ def _rates(config: ReproduceConfig, finished: list[tuple[StageItem, dict]]) -> d
     for item, record in finished:
         if item.stage == "train" and not same_preset:
             continue
-        what = item.name if item.stage == "train" else item.kind
+        what = _rate_key(item)
         n = 1 if item.stage == "train" else item.count
         if item.stage in ("collect", "eval"):  # the count it was made with, which a rerun may not share
             try:
@@ -132,6 +137,16 @@ def _rates(config: ReproduceConfig, finished: list[tuple[StageItem, dict]]) -> d
     return {k: s / n for k, (s, n) in sums.items() if n}
 
 
+def _rate_key(item: StageItem) -> str:
+    """What a like item shares: a model folder (π^a's candidates count as ``acting``, a selection as itself), a
+    collection kind, a method."""
+    if item.stage != "train":
+        return item.kind
+    if item.kind == SELECT_KIND:
+        return SELECT_KIND
+    return "acting" if candidate_seed(item.name) is not None else item.name
+
+
 def estimate_items(config: ReproduceConfig, items: list[StageItem]) -> dict[str, Estimate]:
     """An :class:`Estimate` per item key (see the module docstring for the sources)."""
     records = {item.key: item_record(config.out, item) for item in items} if config.out.is_dir() else {}
@@ -143,8 +158,7 @@ def estimate_items(config: ReproduceConfig, items: list[StageItem]) -> dict[str,
         if record is not None:
             estimates[item.key] = Estimate(record["wall_s"], "recorded")
             continue
-        what = item.name if item.stage == "train" else item.kind
-        rate = rates.get((item.stage, what))
+        rate = rates.get((item.stage, _rate_key(item)))
         if rate is not None:
             estimates[item.key] = Estimate(rate * (1 if item.stage == "train" else item.count), "previous run")
         else:

@@ -8,7 +8,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from buds.pipeline.plan import Row, curve_rows, datasets_for, models_for, rows_for, subsets_for
+from buds.pipeline.plan import (
+    SELECT_KIND,
+    Row,
+    acting_candidates,
+    curve_rows,
+    datasets_for,
+    models_for,
+    rows_for,
+    subsets_for,
+)
 
 if TYPE_CHECKING:
     from buds.pipeline.reproduce import ReproduceConfig
@@ -68,9 +77,21 @@ def collect_items(config: ReproduceConfig, task: str) -> list[StageItem]:
 
 
 def train_items(config: ReproduceConfig, task: str) -> list[StageItem]:
-    """The models of ``task``; ``kind`` is the training kind, ``name`` the run folder."""
+    """The models of ``task``; ``kind`` is the training kind, ``name`` the run folder.
+
+    With ``config.acting_seeds`` K > 1, π^a (``acting``) is K candidates, one per training seed
+    (``acting_seed0`` ..., kind ``acting``), and then the item ``acting`` of kind ``select``, which keeps the one
+    BUDS does best with on the selection seeds (:mod:`buds.evaluation.select`); it comes after every training.
+    """
     models = models_for(task, config.only_methods, config.demos)
-    return [StageItem("train", task, name, kind) for name, (kind, _) in models.items()]
+    items, select = [], []
+    for name, (kind, _) in models.items():
+        if name == "acting" and config.acting_seeds > 1:
+            items += [StageItem("train", task, c, kind) for c in acting_candidates(config.acting_seeds)]
+            select.append(StageItem("train", task, name, SELECT_KIND))
+        else:
+            items.append(StageItem("train", task, name, kind))
+    return items + select
 
 
 def eval_items(config: ReproduceConfig, task: str) -> list[StageItem]:
@@ -94,7 +115,9 @@ def done_file(out: Path, item: StageItem) -> Path:
     if item.stage == "collect":
         return out / "data" / item.task / f"{item.name}.done"
     if item.stage == "train":
-        return out / "models" / item.task / item.name / "metrics.json"
+        from buds.evaluation.select import SELECTION_FILE
+
+        return out / "models" / item.task / item.name / (SELECTION_FILE if item.kind == SELECT_KIND else "metrics.json")
     return out / "eval" / f"{item.task}__{item.name}.json"
 
 

@@ -49,6 +49,22 @@ MODELS = {
 }
 
 
+SELECT_KIND = "select"  # the train item that keeps the best of π^a's training seeds (``acting_seeds`` > 1)
+MAX_ACTING_SEEDS = 8
+
+
+def acting_candidates(seeds: int) -> list[str]:
+    """The model folders of π^a's candidates, one per training seed: ``acting_seed0`` ... (``seeds`` > 1)."""
+    return [f"acting_seed{k}" for k in range(seeds)]
+
+
+def candidate_seed(name: str) -> int | None:
+    """The training seed of a candidate folder (``acting_seed3`` -> 3); None for any other model folder."""
+    if name.startswith("acting_seed") and name[len("acting_seed") :].isdigit():
+        return int(name[len("acting_seed") :])
+    return None
+
+
 def check_demos(demos: tuple[int, ...]) -> tuple[int, ...]:
     """``demos`` (the numbers of demonstrations of the data-efficiency curve) sorted, each once; an error unless
     each is a whole number from 1 to 40, as π^a trains on the first N demos of ``acting_40``."""

@@ -245,6 +245,31 @@ episodes, not trained on.{tiny}
 """
 
 
+def selection_section(results: dict, tasks: tuple[str, ...]) -> str:
+    """The report's "π^a chosen by rollouts" (``--acting-seeds`` > 1), or "" when no π^a was selected."""
+    chosen = results.get("selection") or {}
+    lines = []
+    for task in (t for t in tasks if t in chosen):
+        record = chosen[task]
+        cells = ", ".join(
+            f"{Path(c['candidate']).name} {100 * c['mean']:.1f} %"
+            + (" (kept)" if c["candidate"] == record["chosen"] else "")
+            for c in record["candidates"]
+        )
+        lines.append(f"- {_title(task)}: {cells}")
+    if not lines:
+        return ""
+    first, stop = chosen[next(t for t in tasks if t in chosen)]["seeds"]
+    return f"""## π^a chosen by rollouts
+π^a trained once per seed (`--acting-seeds`); each candidate ran in BUDS, every other part the same, on the
+selection seeds {first}–{stop - 1}, which no row of this report uses. The `buds` rows use the kept one
+(`models/<task>/acting/selection.json`).
+
+{chr(10).join(lines)}
+
+"""
+
+
 def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> str:
     """Markdown: minutes of collection, training and evaluation per task (summed finished stages), and the total."""
     lines = ["| Task | Collection | Training | Evaluation | Total |", "|---|---|---|---|---|"]
@@ -301,7 +326,7 @@ fʳ: the oracle's "restabilize needed"; πᵃ: the scripted expert); "—": not 
 
 {ablation_table(rows, tasks)}
 
-{demos_section(results, tasks)}## Time
+{demos_section(results, tasks)}{selection_section(results, tasks)}## Time
 This run took {results["wall_s"] / 60:.1f} min; stages finished by earlier runs were reused. Minutes per stage, each
 summed over the stage's finished parts whichever run made them (what one run from scratch takes):
 

@@ -9,7 +9,11 @@ Layout of the output folder::
     DIR/report.md, DIR/results.json, DIR/success.png (+ DIR/demos.png with ``demos``)
 
 A rerun reuses every finished stage: a dataset with its ``.done`` marker, a model with its ``metrics.json``, an
-evaluation with its JSON. An unfinished dataset is recollected from scratch.
+evaluation with its JSON. An unfinished dataset is continued from its next seed (``buds collect --resume``).
+
+With ``acting_seeds`` K > 1, π^a trains once per seed (``models/<task>/acting_seed<k>/``) and ``acting`` is a
+copy of the candidate BUDS does best with on the selection seeds, with ``selection.json``
+(:mod:`buds.evaluation.select`), as robomimic selects by rollouts.
 
 Each stage item (a dataset, a model, an evaluation row; :mod:`buds.pipeline.items`) records its wall and CPU
 seconds (child processes included) where it marks itself finished, and ``results.json`` gathers them with the
@@ -39,7 +43,16 @@ from buds.pipeline.items import (
     stage_items,
     train_items,
 )
-from buds.pipeline.plan import DEFAULT_TASK, Row, benchmark_tasks, check_demos, models_for
+from buds.pipeline.plan import (
+    DEFAULT_TASK,
+    MAX_ACTING_SEEDS,
+    SELECT_KIND,
+    Row,
+    benchmark_tasks,
+    candidate_seed,
+    check_demos,
+    models_for,
+)
 from buds.pipeline.progress import PipelineProgress
 from buds.pipeline.subset import write_first_episodes
 from buds.pipeline.times import item_record
@@ -82,6 +95,9 @@ class ReproduceConfig:
             of acting_40 (``acting_<N>``; 20 and 40 are the ``acting`` and ``acting_40`` models) and a BUDS row
             with it on the training objects (``buds-<N>demo``; 20 is the ``buds`` row), reported as success
             against N. Empty: no curve.
+        acting_seeds: K > 1: train π^a with K seeds (0 .. K-1) and keep the one BUDS does best with on the
+            selection seeds 101000+ (never the report's); 1: one π^a, seed 0, as before.
+        selection_trials: BUDS trials per candidate of that selection (None: 20; tiny: 2).
     """
 
     tasks: tuple[str, ...] = (DEFAULT_TASK,)
@@ -101,6 +117,8 @@ class ReproduceConfig:
     profile: bool = False
     ray: str = ""
     demos: tuple[int, ...] = ()
+    acting_seeds: int = 1
+    selection_trials: int | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -116,6 +134,12 @@ class ReproduceConfig:
             raise ConfigError(f"ReproduceConfig.train_threads={self.train_threads} must be ≥ 0 (0: torch's default)")
         if self.device.split(":")[0] not in DEVICES:
             raise ConfigError(f"ReproduceConfig.device={self.device!r}; allowed: cpu, cuda, cuda:N")
+        if not 1 <= self.acting_seeds <= MAX_ACTING_SEEDS:
+            raise ConfigError(
+                f"ReproduceConfig.acting_seeds={self.acting_seeds} must be from 1 (one π^a) to {MAX_ACTING_SEEDS}"
+            )
+        if self.selection_trials is not None and self.selection_trials < 1:
+            raise ConfigError(f"ReproduceConfig.selection_trials={self.selection_trials} must be ≥ 1")
         if self.trials is not None and self.trials < 1:
             raise ConfigError(f"ReproduceConfig.trials={self.trials} must be ≥ 1 (None: the preset's)")
         object.__setattr__(self, "demos", check_demos(tuple(self.demos)))
@@ -132,6 +156,10 @@ class ReproduceConfig:
     @property
     def n_trials(self) -> int:
         return self.trials or (2 if self.preset == "tiny" else 10)
+
+    @property
+    def n_selection_trials(self) -> int:
+        return self.selection_trials or (2 if self.preset == "tiny" else 20)
 
 
 def _engine_fields(cls, config: ReproduceConfig) -> dict:
@@ -164,13 +192,15 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
         if done.exists():
             progress.reuse(item)
             continue
-        path.unlink(missing_ok=True)
         progress.start(item)
         clock = Clock()
         if item.kind == "subset":  # the first demos of acting_40 (acting, acting_<N>): no collection of its own
+            path.unlink(missing_ok=True)  # derived: rewritten from acting_40, which is kept
             n = write_first_episodes(files["acting_40"], path, item.count)
             summary = {"items": n, "from": "acting_40"}
         else:
+            # A dataset a stopped run left unfinished is continued from its next seed, never deleted (what one
+            # uninterrupted run would have written; collected with other settings, it is refused with its name).
             summary = collect(
                 CollectConfig(
                     task=task,
@@ -180,6 +210,7 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
                     width=config.width,
                     height=config.height,
                     progress_bar=config.progress,
+                    resume=path.exists(),
                     **_engine_fields(CollectConfig, config),
                 )
             )
@@ -193,9 +224,14 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
     """The :class:`TrainJob` of a ``train`` item: its preset (tiny: quick's, cut to a few steps) and its dataset
     (``files[dataset]``, default the run's ``data/<task>/<dataset>.hdf5``)."""
     preset = "quick" if config.preset == "tiny" else config.preset
-    kind, dataset = models_for(item.task, config.only_methods, config.demos)[item.name]
+    seed = candidate_seed(item.name)  # one of π^a's candidates (``acting_seeds`` > 1): π^a with its own seed
+    kind, dataset = models_for(item.task, config.only_methods, config.demos)[
+        "acting" if seed is not None else item.name
+    ]
     policy = config.overrides.get(kind, {}).get("policy", DEFAULT_POLICY)
     overrides = {**task_overrides(kind, item.task, preset, policy), **config.overrides.get(kind, {})}
+    if seed is not None:
+        overrides["seed"] = overrides.get("seed", 0) + seed
     if config.preset == "tiny":
         overrides = {
             "epochs": 1,
@@ -225,12 +261,19 @@ def train_stage(
     folder."""
     progress = progress or PipelineProgress([], {}, enabled=False)
     items = train_items(config, task)
-    todo = []
+    todo, select = [], []
     for item in items:
         if done_file(config.out, item).exists():
             progress.reuse(item)
         else:
-            todo.append(item)
+            (select if item.kind == SELECT_KIND else todo).append(item)
+    for item in select:
+        unselected = config.out / "models" / task / item.name
+        if unselected.exists():
+            raise ConfigError(
+                f"{unselected} holds a π^a trained without selection (an earlier run without --acting-seeds); "
+                f"move it away (it is the same training as acting_seed0: renaming it to that reuses it) and rerun"
+            )
     if config.jobs > 1 or config.ray:
         estimates = progress.estimates or estimate_items(config, todo)
         todo.sort(key=lambda i: -estimates[i.key].seconds)
@@ -245,7 +288,36 @@ def train_stage(
             on_start=lambda job: progress.start(by_key[job.key]),
             on_finish=lambda job, record: progress.finish(by_key[job.key], record["wall_s"]),
         )
+    for item in select:
+        _select_acting(config, item, progress)
     return {item.name: config.out / "models" / task / item.name for item in items}
+
+
+def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineProgress) -> None:
+    """π^a's candidates (``acting_seed<k>``) in BUDS on the selection seeds; the best is copied to ``acting``
+    with ``selection.json``, and the selection's own time to its ``wall_s.json``."""
+    from buds.evaluation.select import SelectConfig, select_part
+    from buds.pipeline.plan import acting_candidates
+
+    models = config.out / "models"
+    progress.start(item)
+    clock = Clock()
+    record = select_part(
+        SelectConfig(
+            task=item.task,
+            models=str(models),
+            candidates=tuple(str(models / item.task / c) for c in acting_candidates(config.acting_seeds)),
+            out=str(models / item.task / item.name),
+            trials=config.n_selection_trials,
+            workers=config.workers,
+        )
+    )
+    times = clock.record()
+    atomic_write_text(models / item.task / item.name / "wall_s.json", json.dumps(times))
+    progress.finish(item, times["wall_s"])
+    if config.progress:
+        scores = ", ".join(f"{Path(c['candidate']).name} {100 * c['mean']:.0f} %" for c in record["candidates"])
+        print(f"[reproduce] {item.task}: π^a kept {Path(record['chosen']).name} ({scores})", flush=True)
 
 
 def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_key) -> None:
@@ -324,6 +396,18 @@ def run(config: ReproduceConfig) -> dict:
         return _run_locked(config, clock)
 
 
+def selections(config: ReproduceConfig) -> dict[str, dict]:
+    """Per task, the ``selection.json`` of its π^a (``acting_seeds`` > 1), where one was made."""
+    from buds.evaluation.select import SELECTION_FILE
+
+    found = {}
+    for task in config.task_list:
+        path = config.out / "models" / task / "acting" / SELECTION_FILE
+        if path.exists():
+            found[task] = json.loads(path.read_text())
+    return found
+
+
 def stage_records(config: ReproduceConfig, items: list[StageItem], made: set[str], totals: dict) -> dict:
     """``results.json``'s ``"stages"``: every item's recorded ``{"wall_s", "cpu_s", "reused"}`` (a reused item's
     times are those recorded when an earlier run made it), then this run's totals per task and stage
@@ -372,6 +456,8 @@ def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
     }
     if config.demos:
         results["demos"] = demo_curve(rows, config.task_list, config.demos)
+    if config.acting_seeds > 1:
+        results["selection"] = selections(config)
     if config.profile:
         from buds.pipeline.profile import profile_run
 
