@@ -4,6 +4,8 @@ training, each evaluation row. The progress display, ``--dry-run``, the estimate
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -15,6 +17,7 @@ from buds.pipeline.plan import (
     curve_rows,
     datasets_for,
     models_for,
+    parts_loaded,
     rows_for,
     subsets_for,
 )
@@ -119,6 +122,55 @@ def done_file(out: Path, item: StageItem) -> Path:
 
         return out / "models" / item.task / item.name / (SELECTION_FILE if item.kind == SELECT_KIND else "metrics.json")
     return out / "eval" / f"{item.task}__{item.name}.json"
+
+
+def row_inputs(out: Path, item: StageItem) -> dict:
+    """What an evaluation row's result depends on beyond the code: its trial count and a digest of each model
+    it loads (``models/<task>/<part>``: ``model.safetensors`` and ``config.json``), as stored in its JSON
+    (``"inputs"``). A row whose inputs changed since (a π^a replaced by ``--acting-seeds``, a retrained part,
+    another ``--trials``) is evaluated again."""
+    digests = {}
+    for part in parts_loaded(item.kind):
+        folder = out / "models" / item.task / part
+        if (folder / "model.safetensors").exists():
+            digests[part] = _digest(folder / "model.safetensors", folder / "config.json")
+    return {"trials": item.count, "models": digests}
+
+
+_DIGESTS: dict[tuple, str] = {}
+
+
+def _digest(*files: Path) -> str:
+    """sha256 of the files' bytes (missing ones count as empty), cached per path, size and mtime."""
+    stats = tuple((str(f), *((s.st_size, s.st_mtime_ns) if (s := _stat(f)) else (0, 0))) for f in files)
+    if stats not in _DIGESTS:
+        h = hashlib.sha256()
+        for f in files:
+            h.update(f.read_bytes() if f.exists() else b"")
+        _DIGESTS[stats] = h.hexdigest()[:16]
+    return _DIGESTS[stats]
+
+
+def _stat(path: Path):
+    try:
+        return path.stat()
+    except OSError:
+        return None
+
+
+def is_done(out: Path, item: StageItem) -> bool:
+    """``item`` is finished and a rerun may reuse it: its :func:`done_file` exists and, for an evaluation row,
+    its :func:`row_inputs` are those it was made with (a row from before they were stored is reused as it is)."""
+    done = done_file(out, item)
+    if not done.exists():
+        return False
+    if item.stage != "eval":
+        return True
+    try:
+        made = json.loads(done.read_text()).get("inputs")
+    except (OSError, ValueError):
+        return False
+    return made is None or made == row_inputs(out, item)
 
 
 def record_file(out: Path, item: StageItem) -> Path:

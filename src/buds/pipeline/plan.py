@@ -91,20 +91,25 @@ def models_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] 
     with ``methods``, only the models those methods load (:func:`buds.evaluation.methods.model_parts`). ``demos``
     adds π^a on the first N demos for each N (``acting_<N>``; 20 and 40 are ``acting`` and ``acting_40``), with
     what the curve's rows (:func:`curve_rows`) load."""
-    from buds.evaluation.methods import ABLATIONS, OPTIONAL_PARTS, ORACLE_METHODS, acting_part, demo_method, model_parts
+    from buds.evaluation.methods import acting_part, demo_method
 
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
     for n in demos:
         models.setdefault(acting_part(n), ("acting", acting_part(n)))
     if methods:
-        methods = (*methods, *map(demo_method, demos))
-        needed = {part for m in methods for part in model_parts(m)}
-        # An actor that may need to grasp first: every stabilize-and-act method with a learned f^g.
-        no_grasp = {"monolithic", *ORACLE_METHODS, *(m for m, part in ABLATIONS.items() if part == "grasp")}
-        if any(m not in no_grasp for m in methods):
-            needed |= set(OPTIONAL_PARTS)
+        needed = {part for m in (*methods, *map(demo_method, demos)) for part in parts_loaded(m)}
         models = {k: v for k, v in models.items() if k in needed}
     return models
+
+
+def parts_loaded(method: str) -> tuple[str, ...]:
+    """The model folders of ``models/<task>/`` a method reads: its own parts
+    (:func:`buds.evaluation.methods.model_parts`) and f^g for an actor that may need to grasp first (every
+    stabilize-and-act method with a learned f^g), where the task has one."""
+    from buds.evaluation.methods import ABLATIONS, OPTIONAL_PARTS, ORACLE_METHODS, model_parts
+
+    no_grasp = {"monolithic", *ORACLE_METHODS, *(m for m, part in ABLATIONS.items() if part == "grasp")}
+    return (*model_parts(method), *(OPTIONAL_PARTS if method not in no_grasp else ()))
 
 
 def subsets_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, int]:

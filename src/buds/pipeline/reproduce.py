@@ -9,7 +9,8 @@ Layout of the output folder::
     DIR/report.md, DIR/results.json, DIR/success.png (+ DIR/demos.png with ``demos``)
 
 A rerun reuses every finished stage: a dataset with its ``.done`` marker, a model with its ``metrics.json``, an
-evaluation with its JSON. An unfinished dataset is continued from its next seed (``buds collect --resume``).
+evaluation with its JSON, unless a model it loads or the trial count changed since (the old JSON moves to
+``eval/stale/``). An unfinished dataset is continued from its next seed (``buds collect --resume``).
 
 With ``acting_seeds`` K > 1, π^a trains once per seed (``models/<task>/acting_seed<k>/``) and ``acting`` is a
 copy of the candidate BUDS does best with on the selection seeds, with ``selection.json``
@@ -40,6 +41,8 @@ from buds.pipeline.items import (
     dataset_size,
     done_file,
     eval_items,
+    is_done,
+    row_inputs,
     stage_items,
     train_items,
 )
@@ -263,7 +266,7 @@ def train_stage(
     items = train_items(config, task)
     todo, select = [], []
     for item in items:
-        if done_file(config.out, item).exists():
+        if is_done(config.out, item):
             progress.reuse(item)
         else:
             (select if item.kind == SELECT_KIND else todo).append(item)
@@ -351,10 +354,14 @@ def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | 
     for item in eval_items(config, task):
         row = item.row
         path = done_file(config.out, item)
-        if path.exists():
+        if is_done(config.out, item):
             progress.reuse(item)
             results.append(json.loads(path.read_text()))
             continue
+        if path.exists():  # made with other models or another trial count: kept aside, evaluated again
+            stale = folder / "stale"
+            stale.mkdir(exist_ok=True)
+            path.rename(stale / f"{path.stem}.{len(list(stale.glob(path.stem + '.*')))}.json")
         video = ""
         if config.videos and row.method not in seen_video and row.variant == "train":
             video = str(videos / f"{task}__{row.method}.mp4")
@@ -375,7 +382,7 @@ def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | 
                 **_engine_fields(EvalConfig, config),
             )
         )
-        result |= clock.record()
+        result |= clock.record() | {"inputs": row_inputs(config.out, item)}
         atomic_write_text(path, json.dumps(result))
         results.append(result)
         progress.finish(item, result["wall_s"])

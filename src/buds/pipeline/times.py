@@ -32,9 +32,9 @@ def stage_times(out: Path) -> dict[str, dict[str, float]]:
 def item_record(out: Path, item) -> dict | None:
     """The recorded ``{"wall_s", "cpu_s"}`` of a finished :class:`~buds.pipeline.items.StageItem` under ``out``
     (``cpu_s`` None where a run before CPU times were recorded made it), or None if it is not finished."""
-    from buds.pipeline.items import done_file, record_file
+    from buds.pipeline.items import is_done, record_file
 
-    if not done_file(out, item).exists():
+    if not is_done(out, item):
         return None
     path = record_file(out, item)
     try:

@@ -1,0 +1,62 @@
+"""An evaluation row is reused only while the models it loads and its trial count are those it was made with."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from buds.pipeline.items import done_file, eval_items, is_done, row_inputs
+from buds.pipeline.reproduce import ReproduceConfig, eval_stage
+
+
+def _models(out, parts=("keypoint", "grasp", "restab", "acting", "monolithic")):
+    for part in parts:
+        folder = out / "models" / "marker_cap" / part
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "model.safetensors").write_bytes(part.encode())
+        (folder / "config.json").write_text("{}")
+
+
+def _item(config, method):
+    return next(i for i in eval_items(config, "marker_cap") if i.kind == method and i.row.variant == "train")
+
+
+def test_a_row_is_done_while_its_models_and_trials_are_unchanged(tmp_path):
+    config = ReproduceConfig(out=tmp_path, trials=3)
+    _models(tmp_path)
+    buds, mono = _item(config, "buds"), _item(config, "monolithic")
+    assert set(row_inputs(tmp_path, buds)["models"]) == {"keypoint", "grasp", "restab", "acting"}
+    assert set(row_inputs(tmp_path, mono)["models"]) == {"monolithic"}
+    for item in (buds, mono):
+        done_file(tmp_path, item).parent.mkdir(parents=True, exist_ok=True)
+        done_file(tmp_path, item).write_text(json.dumps({"inputs": row_inputs(tmp_path, item)}))
+    assert is_done(tmp_path, buds) and is_done(tmp_path, mono)
+    (tmp_path / "models" / "marker_cap" / "acting" / "model.safetensors").write_bytes(b"another pi^a")
+    assert not is_done(tmp_path, buds) and is_done(tmp_path, mono)  # only the rows that load π^a
+    more = _item(ReproduceConfig(out=tmp_path, trials=20), "monolithic")
+    assert not is_done(tmp_path, more)  # another --trials
+    done_file(tmp_path, buds).write_text(json.dumps({"mean": 0.5}))
+    assert is_done(tmp_path, buds)  # a row from before inputs were stored is reused as it is
+
+
+def test_a_stale_row_is_kept_aside_and_evaluated_again(tmp_path, monkeypatch):
+    from buds.evaluation import evaluate
+
+    calls = []
+
+    def fake(cfg):
+        calls.append(cfg.method)
+        return {"task": cfg.task, "method": cfg.method, "variant": cfg.variant, "mean": 0.25 * len(calls)}
+
+    monkeypatch.setattr(evaluate, "run", fake)
+    config = ReproduceConfig(out=tmp_path, trials=2, only_methods=("monolithic",), videos=False, progress=False)
+    _models(tmp_path, ("monolithic",))
+    first = eval_stage(config, "marker_cap")
+    assert calls == ["monolithic"] and first[0]["inputs"]["trials"] == 2
+    assert eval_stage(config, "marker_cap") == first and calls == ["monolithic"]  # reused
+    (tmp_path / "models" / "marker_cap" / "monolithic" / "model.safetensors").write_bytes(b"retrained")
+    again = eval_stage(config, "marker_cap")
+    assert calls == ["monolithic"] * 2 and again[0]["mean"] == pytest.approx(0.5)
+    kept = list((tmp_path / "eval" / "stale").glob("*.json"))
+    assert [json.loads(p.read_text())["mean"] for p in kept] == [0.25]  # the old result, not lost
