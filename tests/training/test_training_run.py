@@ -479,3 +479,22 @@ def test_fine_proprio_of_a_key_the_policy_does_not_read_or_without_a_positive_sc
             fine_proprio=(("tcp_offset", 0.005),),
         )
         run(chunk)
+
+
+def test_cli_fine_proprio_reaches_the_policy_config_and_bad_values_are_usage_errors(
+    files, tmp_path, monkeypatch, capsys
+):
+    import buds.training
+
+    seen = []
+    monkeypatch.setattr(buds.training, "run", lambda config: seen.append(config) or type("R", (), {"metrics": {}})())
+    base = ["train", "acting", "--data", str(files["acting"]), "--out", str(tmp_path / "a"), "--no-progress"]
+    assert main([*base, "--fine-proprio", "tcp_offset:0.005,ee_pose:0.02"]) == 0
+    assert seen[-1].fine_proprio == (("tcp_offset", 0.005), ("ee_pose", 0.02))
+    assert main(base) == 0 and seen[-1].fine_proprio == ()  # off by default
+    for bad in ("tcp_offset", "tcp_offset:0", "tcp_offset:-1", ":0.005", "tcp_offset:mm"):
+        assert main([*base, "--fine-proprio", bad]) == 2
+        assert "KEY:SCALE" in capsys.readouterr().err
+    kp = ["train", "keypoint", "--data", str(files["keypoint"]), "--out", str(tmp_path / "k"), "--no-progress"]
+    assert main([*kp, "--fine-proprio", "tcp_offset:0.005"]) == 2  # not a policy: a clear error, nothing trained
+    assert "--fine-proprio is for the policies" in capsys.readouterr().err and len(seen) == 2

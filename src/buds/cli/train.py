@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from buds.cli.options import count, folder, nonnegative
-from buds.training.config import COLOUR_AUGMENTS, DEFAULT_POLICY, KINDS, PRESETS
+from buds.training.config import COLOUR_AUGMENTS, DEFAULT_POLICY, KINDS, POLICY_KINDS, PRESETS
 
 NAME = "train"
 HELP = "train a keypoint, grasp, restab, acting, bc-stabilizer or monolithic model"
@@ -35,7 +35,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="for keypoint, grasp, restab: paper (the appendix table) or strong (plus the whole hue circle, channel "
         "shuffles, grey and random convolutions, for unseen objects); default: the preset's",
     )
+    parser.add_argument(
+        "--fine-proprio",
+        type=fine_proprio,
+        default=None,
+        metavar="KEY:SCALE,...",
+        help="for the BC-RNN policies: also feed tanh(value / SCALE) of these proprio keys, e.g. tcp_offset:0.005 "
+        "(millimetres of a line-up that the z-score over a whole episode hides); default: none",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+
+
+def fine_proprio(text: str) -> tuple[tuple[str, float], ...]:
+    """``--fine-proprio``: ``KEY:SCALE`` pairs, comma-separated, each scale a positive number (metres for poses)."""
+    pairs = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        key, sep, scale = part.partition(":")
+        try:
+            value = float(scale)
+        except ValueError:
+            value = float("nan")
+        if not sep or not key or not value > 0:
+            raise argparse.ArgumentTypeError(f"{part!r}: give KEY:SCALE with a scale > 0, e.g. tcp_offset:0.005")
+        pairs.append((key, value))
+    if not pairs:
+        raise argparse.ArgumentTypeError("give at least one KEY:SCALE, e.g. tcp_offset:0.005")
+    return tuple(pairs)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -61,6 +86,10 @@ def main(args: argparse.Namespace) -> int:
         if args.kind not in ("keypoint", "grasp", "restab"):
             raise ConfigError(f"--colour-augment is for the image models (keypoint, grasp, restab), not {args.kind}")
         overrides["colour_augment"] = args.colour_augment
+    if args.fine_proprio is not None:
+        if args.kind not in POLICY_KINDS:
+            raise ConfigError(f"--fine-proprio is for the policies ({', '.join(POLICY_KINDS)}), not {args.kind}")
+        overrides["fine_proprio"] = args.fine_proprio
     if args.kind in ("keypoint", "acting"):  # a flag given on the command line wins over the task's value
         overrides = (
             _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY, overrides) | overrides
