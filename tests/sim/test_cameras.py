@@ -119,27 +119,28 @@ def test_any_requested_size_including_the_papers():
 
 
 def test_the_keypoint_camera_renders_at_the_tasks_minimum_width_and_its_calibration_follows():
-    """Marker Cap's keypoint camera is at least 320 px wide: at a 160×120 policy size it renders at 2×, every other
-    camera at 1×, and a world point projects to twice the pixel coordinates of the 1× calibration."""
+    """Marker Cap's keypoint camera is at least 640 px wide (the paper's): at a 160×120 policy size it renders at 4×,
+    every other camera at 1×, and a world point projects to four times the pixel coordinates of the 1× calibration."""
     from buds.sim.tasks.marker_cap import MarkerCap
 
-    assert MarkerCap.keypoint_image_scale(160) == 2 and MarkerCap.keypoint_image_scale(320) == 1
+    assert MarkerCap.keypoint_image_scale(160) == 4 and MarkerCap.keypoint_image_scale(320) == 2
+    assert MarkerCap.keypoint_image_scale(640) == 1
     env = BudsEnv("marker_cap", width=160, height=120)
     try:
         obs, _ = env.reset(seed=0)
         cam = env.task.keypoint_camera
-        assert obs[f"{cam}_rgb"].shape == (240, 320, 3) and obs[f"{cam}_depth"].shape == (240, 320)
-        assert env.observation_space[f"{cam}_rgb"].shape == (240, 320, 3)
+        assert obs[f"{cam}_rgb"].shape == (480, 640, 3) and obs[f"{cam}_depth"].shape == (480, 640)
+        assert env.observation_space[f"{cam}_rgb"].shape == (480, 640, 3)
         assert obs["wrist_rgb"].shape == (120, 160, 3)
         info = env.camera(cam)
-        assert (info.width, info.height) == (320, 240)
+        assert (info.width, info.height) == (640, 480)
         point = np.array([[0.05, 0.55, 0.01]])
-        uv2 = info.project(point)[0][0]
+        uv4 = info.project(point)[0][0]
         uv1 = env.renderer.info(env.data, cam).project(point)[0][0]
-        assert np.allclose(uv2, 2 * uv1, atol=1e-6)
-        # The same scene at both sizes: the 2x depth image averaged over 2x2 blocks is the 1x one (table, objects).
+        assert np.allclose(uv4, 4 * uv1, atol=1e-6)
+        # The same scene at both sizes: the 4x depth image averaged over 4x4 blocks is the 1x one (table, objects).
         _, depth1 = env.renderer.render(env.data, cam)
-        depth2 = obs[f"{cam}_depth"].reshape(120, 2, 160, 2).mean(axis=(1, 3))
-        assert np.median(np.abs(depth2 - depth1)) < 1e-3
+        depth4 = obs[f"{cam}_depth"].reshape(120, 4, 160, 4).mean(axis=(1, 3))
+        assert np.median(np.abs(depth4 - depth1)) < 1e-3
     finally:
         env.close()

@@ -73,8 +73,8 @@ def test_oracle_contract():
     region = env.task.in_stabilize_region(env, np.stack([oracle.stabilize_point_world, oracle.poor_point_world]))
     assert region.tolist() == [True, False]
     u, v = oracle.stabilize_point_px
-    cam = env.camera(env.task.keypoint_camera)  # 320×240: Marker Cap's keypoint_min_width
-    assert (cam.width, cam.height) == (320, 240) and 0 <= u < cam.width and 0 <= v < cam.height
+    cam = env.camera(env.task.keypoint_camera)  # 640×480: Marker Cap's keypoint_min_width
+    assert (cam.width, cam.height) == (640, 480) and 0 <= u < cam.width and 0 <= v < cam.height
     assert oracle.subtask == 0 and not oracle.restabilize_needed
     env.close()
 

@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     from buds.pipeline.reproduce import ReproduceConfig
 
 # Collection seconds per item (demo, image, rollout) by collection kind: CPU seconds of the Marker Cap collections
-# of issue 11's third pass (1 process; the keypoint camera renders 320x240 since then).
+# of issue 11's third pass (1 process; the keypoint camera rendered 320x240 then, 640x480 since the tenth pass:
+# its 30-image keypoint and grasp sets took 15-24 s of wall time each on 2 workers at either size).
 COLLECT_S_PER_ITEM = {
     "acting": 3.0,
     "bimanual": 5.0,

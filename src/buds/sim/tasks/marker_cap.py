@@ -134,7 +134,7 @@ class MarkerCap(Task):
     )
     num_subtasks = N_MARKERS  # two restabilizes between three caps: restab rollouts delay each (f^r sees both)
     policy_cameras = ("overhead", "wrist")
-    keypoint_min_width = 320  # 3.8 mm per overhead pixel: a marker is 14 mm wide
+    keypoint_min_width = 640  # the paper's 640x480, 1.9 mm per overhead pixel: a marker is 14 mm wide
     variants = ("train", "easy", "hard")
     max_steps = 420
     demo_noise = 0.3  # of the phase speed: 1.8 mm per step approaching, 0.36 mm pushing
