@@ -92,5 +92,5 @@ def test_buds_select_runs_real_rollouts_from_the_command_line(models, candidates
     )  # fmt: skip
     assert code == 0
     record = json.loads(capsys.readouterr().out)
-    assert len(record["candidates"]) == 2 and record["seeds"] == [SELECTION_SEED_OFFSET, SELECTION_SEED_OFFSET + 1]
+    assert len(record["candidates"]) == 2 and record["seeds"] == [101000, 101001]
     assert (out / "selection.json").exists() and (out / "config.json").exists()

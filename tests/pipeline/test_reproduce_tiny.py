@@ -84,7 +84,7 @@ def test_reproduce_tiny_selects_pi_a_among_its_seeds_by_rollouts(tmp_path):
     models = out / "models" / "marker_cap"
     record = json.loads((models / "acting" / "selection.json").read_text())
     names = [c["candidate"].rsplit("/", 1)[-1] for c in record["candidates"]]
-    assert names == ["acting_seed0", "acting_seed1"] and record["trials"] == 2 and record["seeds"] == [1000, 1002]
+    assert names == ["acting_seed0", "acting_seed1"] and record["trials"] == 2 and record["seeds"] == [101000, 101002]
     chosen = record["chosen"].rsplit("/", 1)[-1]
     best = max(record["candidates"], key=lambda c: c["mean"])["mean"]
     assert record["candidates"][names.index(chosen)]["mean"] == best
@@ -94,7 +94,8 @@ def test_reproduce_tiny_selects_pi_a_among_its_seeds_by_rollouts(tmp_path):
         models / "acting_seed1" / "model.safetensors"
     ).read_bytes()  # two seeds, two policies
     assert results["selection"]["marker_cap"]["chosen"] == record["chosen"]
-    assert "## π^a chosen by rollouts" in (out / "report.md").read_text()
+    assert "## π^a chosen by rollouts" in (report := (out / "report.md").read_text())
+    assert "selection seeds 101000–101001" in report and f"{chosen} " in report
     assert results["stages"]["train/marker_cap/acting"]["wall_s"] > 0
     again = run(config)  # reused: neither trained nor selected again
     assert again["stages"]["train/marker_cap/acting"]["reused"] and again["wall_s"] < 30

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from buds.errors import CheckpointError, ConfigError
+from buds.seeds import EVAL_SEED_BASE
 
 SELECTION_SEED_OFFSET = 1000  # selection trials use seeds 101000 + i; the report's rows use 100000 + [0, 1000)
 SELECTION_FILE = "selection.json"
@@ -102,7 +103,7 @@ def select_part(config: SelectConfig) -> dict:
         "task": config.task,
         "part": config.part,
         "chosen": scores[best]["candidate"],
-        "seeds": [config.seed_offset, config.seed_offset + config.trials],
+        "seeds": [EVAL_SEED_BASE + config.seed_offset, EVAL_SEED_BASE + config.seed_offset + config.trials],  # [a, b)
         "trials": config.trials,
         "candidates": scores,
     }
