@@ -46,8 +46,11 @@ def test_the_best_candidate_on_the_selection_seeds_is_copied_with_its_record(mod
     seen = _fake_scores(monkeypatch, {0: 0.4, 1: 0.7, 2: 0.5})
     out = tmp_path / "chosen"
     record = select_part(
-        SelectConfig(task=TASK, models=str(models), candidates=tuple(map(str, candidates)), out=str(out), trials=7)
-    )
+        SelectConfig(
+            task=TASK, models=str(models), candidates=tuple(map(str, candidates)), out=str(out), trials=7,
+            width=96, height=72,
+        )
+    )  # fmt: skip
     assert record["chosen"] == str(candidates[1].resolve())
     assert (out / "which").read_text() == "1" and (out / "model.safetensors").exists()
     assert json.loads((out / "selection.json").read_text()) == record
@@ -55,6 +58,7 @@ def test_the_best_candidate_on_the_selection_seeds_is_copied_with_its_record(mod
     # Each candidate ran in the acting slot, every other part came from the models folder, on the selection seeds.
     for (config, acting, parts), candidate in zip(seen, candidates, strict=True):
         assert config.method == "buds" and config.trials == 7 and config.seed_offset == SELECTION_SEED_OFFSET
+        assert (config.width, config.height, config.ray) == (96, 72, "")  # the size the report's rows use
         assert acting == candidate.resolve()
         assert parts["keypoint"] == (models / TASK / "keypoint").resolve()
         assert parts["restab"] == (models / TASK / "restab").resolve()

@@ -7,7 +7,7 @@ import argparse
 import json
 import logging
 
-from buds.cli.options import count, nonnegative, workers
+from buds.cli.options import count, image_side, nonnegative, workers
 
 NAME = "select"
 HELP = "keep the best of several trained candidates of one part (e.g. π^a seeds) by BUDS rollouts on selection seeds"
@@ -32,6 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "the seeds below)",
     )
     p.add_argument("--workers", type=workers, default=1, help="parallel processes (at most the CPU cores)")
+    p.add_argument("--width", type=image_side, default=160, help="camera image width (as the report's rows)")
+    p.add_argument("--height", type=image_side, default=120, help="camera image height (as the report's rows)")
     p.add_argument("--json", action="store_true", help="print the selection record as JSON")
 
 
@@ -48,6 +50,8 @@ def main(args: argparse.Namespace) -> int:
         trials=args.trials,
         seed_offset=args.seed_offset,
         workers=args.workers,
+        width=args.width,
+        height=args.height,
     )
     record = select_part(config)
     if args.json:

@@ -39,6 +39,8 @@ class SelectConfig:
         trials: selection trials per candidate.
         seed_offset: the selection seeds' offset (>= :data:`SELECTION_SEED_OFFSET`).
         workers: parallel processes per evaluation.
+        width, height: camera image size of the evaluations (the size the candidates and the report's rows use).
+        ray: a Ray cluster's address for the evaluations (``EvalConfig.ray``; empty: this machine).
     """
 
     task: str
@@ -49,6 +51,9 @@ class SelectConfig:
     trials: int = 20
     seed_offset: int = SELECTION_SEED_OFFSET
     workers: int = 1
+    width: int = 160
+    height: int = 120
+    ray: str = ""
 
     def __post_init__(self):
         if self.part not in PARTS:
@@ -88,6 +93,9 @@ def select_part(config: SelectConfig) -> dict:
                     trials=config.trials,
                     workers=config.workers,
                     seed_offset=config.seed_offset,
+                    width=config.width,
+                    height=config.height,
+                    ray=config.ray,
                 )
             )
             scores.append(

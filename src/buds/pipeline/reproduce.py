@@ -313,6 +313,9 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
             out=str(models / item.task / item.name),
             trials=config.n_selection_trials,
             workers=config.workers,
+            width=config.width,
+            height=config.height,
+            ray=config.ray,
         )
     )
     times = clock.record()
