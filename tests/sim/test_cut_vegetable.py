@@ -45,6 +45,32 @@ def test_oracle_makes_three_good_cuts_without_teleporting(seed):
     assert trace["max_step"] < MAX_STEP_DISPLACEMENT_M
 
 
+def test_after_a_long_second_piece_the_last_cut_leaves_room_for_the_hold():
+    """π^a sometimes cuts its second piece 2.5 cm long. A third piece of the nominal 2 cm put the hold past the
+    jalapeño's end (the pads closed on nothing); the next cut line now stops short of that, so the oracle still
+    makes three good cuts, the last one shorter."""
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=0)
+    task: CutVegetable = env.task
+    nominal = task.next_cut_arc
+    task.next_cut_arc = lambda: nominal() + (0.008 if len(task.cuts) == 1 else 0.0)  # the knife aims 8 mm long
+    result = run_scripted_episode(env, "oracle", task.make_actor_expert(np.random.default_rng(0)))
+    cuts = task.cuts
+    env.close()
+    gaps = [gap for gap, _, _, _ in cuts]
+    assert result.progress >= 0.95, (result, cuts)
+    assert gaps[1] - gaps[0] == 5 and gaps[2] - gaps[1] < 4, gaps  # 2.5 cm, then less than the nominal 2 cm
+
+
+def test_next_cut_line_is_a_nominal_piece_on_unless_the_hold_would_not_fit():
+    task = CutVegetable()
+    task._frontier = 3  # a first piece of 2 cm
+    assert task.next_cut_arc() == pytest.approx(0.02 + task.spec.piece_m)
+    task._frontier = 8  # 4.5 cm cut off: a 2 cm piece would put the hold 1 mm from the far end
+    room = task.spec.length_m - 0.006 - 0.014
+    assert task.next_cut_arc() == pytest.approx(room) and task.next_cut_arc() - 0.045 >= 0.01
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("condition", ["none", "poor"])
 @pytest.mark.parametrize("seed", [0, 1])

@@ -37,6 +37,7 @@ BLADE_HALF_M = 0.04  # half length of the blade along world y
 HOLD_OFFSET_M = 0.014  # oracle hold: this far from the next cut line, on the side that remains (pads clear it)
 POOR_FROM_END_M = 0.008  # the poor hold: the far end
 REGION_M = (0.0125, 0.026)  # valid hold centres, distance from the next cut line on the remaining side
+END_HOLD_M = 0.006  # the oracle's hold centre at least this far from the far end (pads on the flesh, not past it)
 BLADE_CLEAR_M = 0.05  # blade lifted this far above the vegetable: safe to restabilize
 SPAWN_X = (-0.03, 0.03)  # vegetable centre
 SPAWN_Y = (0.50, 0.58)
@@ -441,8 +442,15 @@ class CutVegetable(Task):
         return sum(good for _, good, _, _ in self._cuts[:N_CUTS]) / N_CUTS
 
     def next_cut_arc(self) -> float:
-        """Arc (m from the actor's end of the vegetable) of the next cut line."""
-        return (self._frontier + 1) * PITCH_M + self.spec.piece_m
+        """Arc (m from the actor's end of the vegetable) of the next cut line: a nominal piece beyond the last cut,
+        shorter where that would leave no room for the hold behind it (at least the shortest good piece).
+
+        A long second piece (2.5 cm, as π^a cuts at times) put the third hold past the jalapeño's end: the pads
+        closed on nothing. As a cook would, the last piece is then cut shorter, so the hold still fits.
+        """
+        last = (self._frontier + 1) * PITCH_M
+        room = PITCH_M * np.floor((self.spec.length_m - END_HOLD_M - HOLD_OFFSET_M) / PITCH_M + 1e-9)
+        return float(max(min(last + self.spec.piece_m, room), last + PIECE_RANGE_M[0]))
 
     def point_at_arc(self, env: Scene, arc_m: float, z_local: float | None = None) -> np.ndarray:
         """World point on the vegetable's centre line at ``arc_m`` from its actor end, on the cut face."""
