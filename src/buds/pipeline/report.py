@@ -117,6 +117,12 @@ def ablation_table(rows: list[dict], tasks: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
+def trials_per_row(rows: list[dict]) -> str:
+    """``"10 trials"``, or the range (``"10–20 trials"``) where the rows differ."""
+    counts = sorted({len(r["trials"]) for r in rows}) or [0]
+    return f"{counts[0]} trials" if len(counts) == 1 else f"{counts[0]}–{counts[-1]} trials"
+
+
 def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     """Success ± std per task (and start) and method, on the training objects."""
     import matplotlib
@@ -148,7 +154,8 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
     ax.set_ylim(0, 125)  # room above the 100 % bars for the legend
     ax.set_yticks(range(0, 101, 20))
     ax.legend(fontsize=7, ncol=6, loc="upper center")
-    ax.set_title("buds reproduce: success on the training objects (10 trials per bar)", fontsize=9)
+    shown = [r for t, s in groups for m in methods if (r := _find(rows, t, m, start=s)) is not None]
+    ax.set_title(f"buds reproduce: success on the training objects ({trials_per_row(shown)} per bar)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
