@@ -416,23 +416,17 @@ class MarkerCapExpert(ActorExpert):
     so a blocked cap meets a bounded force (≈ 35 N) rather than a runaway target.
 
     A noisy expert (the demonstrations) also aims its approach off the axis, by up to :data:`AIM_OFF_M` (across,
-    above and below), drawn per segment, and lines up before it pushes. Without it every demo arrived within 0.5 mm of
+    and above), drawn per segment, and lines up before it pushes. Without it every demo arrived within 0.5 mm of
     the axis, so π^a never saw how to line up: its own approach ended 4–5 mm off and the cap jammed on the
     shoulder. The aim is executed but not taught (DART): the recorded label (``clean_action``) of every approach
     step heads for the axis, so the demos visit off-axis states and say how to get back from each, instead of
     teaching an aim π^a cannot see. Measured: BUDS 53.6 against 44.7 % (3 training seeds each, 40 trials per
     seed), about one standard error (docs/learning.md). The clean expert (the oracle method) aims at the axis.
-
-    Aims below the axis press the cap onto the table (it floats 0.5 mm above it when aligned), which is where
-    π^a's failed trials ended: cap on the table 4 mm below the axis, π^a pushing down for the rest of the episode,
-    a state no demonstration had visited. A blocked approach (the cap came less than :data:`STALL_M` closer to its
-    aim in each of :data:`STALL_STEPS` steps) ends the noisy expert's phase: the demos go on from there, and their
-    labels show the way back up.
+    Aims below the axis too (down to 4 mm, the cap pressed onto the table, where π^a's failed trials end) made π^a
+    worse, not better: 11.7 / 36.7 / 11.7 % for three training seeds against 81.7 / 0.0 / 60.0 (docs/learning.md).
     """
 
-    AIM_OFF_M = (0.005, 0.003, 0.004)  # noisy expert: approach aim off the axis, at most (across, above, below)
-    STALL_M = 0.0003
-    STALL_STEPS = 4
+    AIM_OFF_M = (0.005, 0.003)  # noisy expert: approach aim off the axis, at most (across in y, above in z)
 
     APPROACH_SPEED_M = 0.006  # per control step
     INSERT_SPEED_M = 0.0012
@@ -444,11 +438,9 @@ class MarkerCapExpert(ActorExpert):
         self.phase = 0
         self._start: np.ndarray | None = None
         self._aim = np.zeros(3)
-        self._last_distance: float | None = None
-        self._stalled = 0
         if self.noise > 0:
-            across, above, below = self.AIM_OFF_M
-            self._aim = np.array([0.0, self.rng.uniform(-across, across), self.rng.uniform(-below, above)])
+            across, above = self.AIM_OFF_M
+            self._aim = np.array([0.0, self.rng.uniform(-across, across), self.rng.uniform(0.0, above)])
 
     def action(self, env: Scene) -> np.ndarray:
         task: MarkerCap = env.task  # type: ignore[assignment]
@@ -467,14 +459,12 @@ class MarkerCapExpert(ActorExpert):
         while self.phase < 3:
             goal = (self._start, pre + lift, pre)[self.phase]
             aimed = goal + (self._aim if self.phase else 0.0)
-            distance = float(np.linalg.norm(aimed - mouth))
-            if distance >= 0.002 and not (self.noise > 0 and self._blocked(distance)):
+            if np.linalg.norm(aimed - mouth) >= 0.002:
                 # DART: the executed step heads for the aimed point, the recorded label for the axis.
                 executed = self._noisy(self._step_to(aimed - mouth), self.APPROACH_SPEED_M)
                 self.clean_action = self._step_to(goal - mouth)
                 return executed
             self.phase += 1
-            self._stalled, self._last_distance = 0, None
         e = mouth - tip
         lateral = e - (e @ axis) * axis
         along = (tip - (task.spec.seat_depth + 0.003) * axis - mouth) @ axis
@@ -491,12 +481,6 @@ class MarkerCapExpert(ActorExpert):
         if n > speed:
             delta = delta * (speed / n)
         return self._noisy(delta, speed)
-
-    def _blocked(self, distance: float) -> bool:
-        """Whether the cap has stopped closing on an aim it cannot reach (e.g. pressed onto the table)."""
-        last, self._last_distance = self._last_distance, distance
-        self._stalled = self._stalled + 1 if last is not None and last - distance < self.STALL_M else 0
-        return self._stalled >= self.STALL_STEPS
 
     def _step_to(self, err: np.ndarray) -> np.ndarray:
         """One approach step along ``err``, at most the approach speed."""
