@@ -91,3 +91,56 @@ def test_restab_rollouts_of_a_continuous_task_delay_each_restabilize_in_turn(tmp
     rs = read_restab_set(out)
     first_one = [rs.steps[(rs.episodes == e) & (rs.labels == 1)].min() for e in np.unique(rs.episodes)]
     assert first_one[1] >= first_one[0] + 10  # rollout 2 delays the 2nd re-pin (20 steps later), not the 1st
+
+
+def test_restab_rollouts_of_a_learned_actor_come_from_its_own_actions(tmp_path, monkeypatch):
+    """``actor``: a π^a acts in the restab rollouts instead of the scripted actor (DAgger-style frames for f^r),
+    the oracle still labelling; the set resumes a scripted one from its next seed. The π^a here is a stand-in that
+    acts like the clean expert (an untrained one never reaches a restabilize); the loader is tested below."""
+    from buds.collection import episode
+    from buds.parallel import state
+    from buds.policy.oracle import ExpertActing
+
+    acted = []
+
+    class ExpertLike:
+        def reset(self):
+            env = state._STATE[1].envs["train"]  # the worker's environment (this process)
+            self.inner = ExpertActing(env, env.task.make_actor_expert(np.random.default_rng(0)))
+            self.inner.reset()
+
+        def act(self, obs):
+            acted.append(obs)
+            return self.inner.act(obs)
+
+    monkeypatch.setattr(episode, "_load_actor", lambda path: ExpertLike())
+    (tmp_path / "acting").mkdir()
+    (tmp_path / "acting" / "config.json").write_text("{}")
+    out = _collect(tmp_path, "restab", 2)
+    summary = run(CollectConfig(task=TASK, kind="restab", out=out, n=3, actor=str(tmp_path / "acting"), resume=True,
+                                progress_bar=False))  # fmt: skip
+    assert summary["new_items"] == 2 and validate(out) == []  # a resume redoes the last seed, then one more
+    assert len(acted) > 100 and "wrist_rgb" in acted[0]  # it acted, from the rendered observation
+    assert len(np.unique(read_restab_set(out).episodes)) == 3
+    with pytest.raises(ConfigError, match="restab rollouts only"):
+        CollectConfig(task=TASK, kind="acting", out=tmp_path / "a.hdf5", actor=str(tmp_path / "acting"))
+    with pytest.raises(ConfigError, match="no π\\^a run folder"):
+        CollectConfig(task=TASK, kind="restab", out=tmp_path / "r.hdf5", actor=str(tmp_path / "nothing"))
+
+
+def test_the_actor_of_restab_rollouts_is_loaded_from_a_pi_a_run_folder(tmp_path):
+    from buds.collection.episode import _load_actor
+    from buds.data.episodes import read_episodes
+    from buds.training import run as train
+    from buds.training.config import preset_config
+
+    demos = _collect(tmp_path, "acting", 1)
+    folder = tmp_path / "acting"
+    train(
+        preset_config("acting", "quick", data=str(demos), out=str(folder), epochs=1, steps_per_epoch=2, progress=False)
+    )
+    policy = _load_actor(str(folder))
+    (ep,) = read_episodes(demos)
+    policy.reset()
+    action = policy.act({k: v[0] for k, v in ep.obs.items()})
+    assert action.shape == (3,) and np.all(np.isfinite(action))

@@ -233,3 +233,33 @@ def test_a_scripted_episode_that_raises_stops_instead_of_passing_as_a_bad_episod
     with pytest.raises(ScriptedEpisodeError, match="a bug in the expert"):
         run_scripted_episode(env, "oracle", expert, max_steps=80)
     env.close()
+
+
+def test_a_scripted_episode_with_a_learned_actor_lets_it_act_and_resets_it_after_each_restabilize():
+    """``run_scripted_episode(acting=...)``: the given policy acts instead of the scripted expert (restab rollouts
+    of a learned π^a), and it starts afresh after every restabilize, as in BUDS."""
+    from buds.policy.oracle import ExpertActing
+    from buds.runtime.scripted import run_scripted_episode
+    from buds.sim.env import BudsEnv
+
+    env = BudsEnv("marker_cap", cameras=(), depth=False)
+    env.reset(seed=0)
+    inner = ExpertActing(env, env.task.make_actor_expert(np.random.default_rng(0)))
+    calls = {"act": 0, "reset": 0}
+
+    class Counting:
+        def reset(self):
+            calls["reset"] += 1
+            inner.reset()
+
+        def act(self, obs):
+            calls["act"] += 1
+            return inner.act(obs)
+
+    unused = env.task.make_actor_expert(np.random.default_rng(1))
+    unused.action = lambda scene: pytest.fail("the scripted expert acted although a policy was given")
+    result = run_scripted_episode(env, "oracle", unused, acting=Counting())
+    env.close()
+    assert result.progress >= 0.95 and result.restabilizations == 2
+    assert calls["act"] > 100
+    assert calls["reset"] >= 3  # each of the three segments (two restabilizes) starts with a reset

@@ -44,6 +44,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="run the episodes as Ray tasks on the cluster at ADDRESS (HOST:PORT of a running "
         "cluster, see docs/cluster.md); needs pip install 'buds[cluster]'; --workers is then ignored",
     )
+    p.add_argument(
+        "--actor",
+        default="",
+        metavar="RUN_DIR",
+        help="restab only: this π^a run folder acts instead of the scripted actor, the oracle labelling "
+        "(f^r learns the frames of the policy it runs beside); --resume into a copy of a scripted set adds them",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -66,6 +73,7 @@ def main(args: argparse.Namespace) -> int:
             overwrite=args.overwrite,
             workers=args.workers,
             ray=args.ray,
+            actor=args.actor,
         )
     )
     print(

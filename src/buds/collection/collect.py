@@ -55,6 +55,10 @@ class CollectConfig:
         workers: processes running episodes on this machine (1: this process).
         ray: a Ray cluster's address (``HOST:PORT`` of a running cluster, :mod:`buds.parallel.ray_tasks`) to
             run the episodes as Ray tasks instead; empty: no Ray. Needs ``pip install buds[cluster]``.
+        actor: ``restab`` only: a π^a run folder (``buds train acting``) that acts instead of the scripted actor,
+            the oracle still holding, restabilizing (one restabilize late) and labelling. f^r then sees the frames
+            of the policy it runs beside (DAgger-style); ``--resume`` into a copy of a scripted set adds them to
+            it (from its last seed, which a resume always redoes).
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
     jobs and this process writes their items in seed order. An episode whose worker died is rerun
@@ -77,6 +81,7 @@ class CollectConfig:
     overwrite: bool = False
     workers: int = 1
     ray: str = ""
+    actor: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -92,6 +97,10 @@ class CollectConfig:
             raise ConfigError(f"CollectConfig.noise={self.noise} outside [0, 0.5]")
         if self.workers < 1:
             raise ConfigError(f"CollectConfig.workers={self.workers} must be ≥ 1")
+        if self.actor and self.kind != "restab":
+            raise ConfigError(f"CollectConfig.actor applies to restab rollouts only, not to {self.kind!r} data")
+        if self.actor and not (Path(self.actor) / "config.json").exists():
+            raise ConfigError(f"CollectConfig.actor={self.actor!r}: no π^a run folder there (config.json missing)")
 
     @property
     def count(self) -> int:

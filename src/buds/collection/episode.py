@@ -96,10 +96,12 @@ def episode_plan(config) -> EpisodePlan:
 
 
 class _Envs:
-    """A worker's environments, one per variant, built on its first episode of a collection."""
+    """A worker's environments, one per variant, and the learned actor of ``config.actor`` (else ``None``),
+    built on its first episode of a collection."""
 
     def __init__(self, config):
         self.plan = episode_plan(config)
+        self.actor = _load_actor(config.actor) if config.actor else None
         self.envs = {
             v: BudsEnv(
                 config.task,
@@ -134,7 +136,7 @@ def record_episode(config, job: tuple[int, int]) -> list[Item]:
     late = None
     if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
         late = (index % env.task.restabilizations, RESTAB_FRAMES // 2)
-    result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late)
+    result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late, acting=state.actor)
     tape = _Tape()
     if config.kind in ("keypoint", "grasp"):
         _record_snapshots(config, env, tape, snapshots, seed)
@@ -143,6 +145,12 @@ def record_episode(config, job: tuple[int, int]) -> list[Item]:
     else:
         _record_demos(config, env, tape, recorder.steps, plan.record_cameras, result.progress, seed)
     return tape.items
+
+
+def _load_actor(path: str):
+    from buds.policy.learned import load_bc_policy
+
+    return load_bc_policy(path, (3,))
 
 
 class _Tape:

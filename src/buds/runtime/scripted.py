@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from buds.errors import BudsError, UnknownNameError
-from buds.policy.base import Components
+from buds.policy.base import Components, Policy
 from buds.policy.oracle import ExpertActing, OracleGraspPoint, OraclePoint, OracleRestab
 from buds.runtime.loop import EndCause, EpisodeLog, LoopConfig, StabilizeActLoop
 from buds.runtime.roles import Observer
@@ -68,20 +68,25 @@ class LateOracleRestab(OracleRestab):
 
 
 def scripted_components(
-    env: BudsEnv, condition: str, expert: ActorExpert, late_restab: tuple[int, int] | None = None
+    env: BudsEnv,
+    condition: str,
+    expert: ActorExpert,
+    late_restab: tuple[int, int] | None = None,
+    acting: Policy | None = None,
 ) -> tuple[Components, LoopConfig]:
-    """The oracle parts and loop settings of a stabilizer condition (see the module docstring)."""
+    """The oracle parts and loop settings of a stabilizer condition (see the module docstring); ``acting``, a
+    learned π^a, acts instead of ``expert`` (and is reset after each restabilize, as in BUDS)."""
     if condition not in CONDITIONS:
         raise UnknownNameError("stabilizer condition", condition, CONDITIONS)
     restab = OracleRestab(env) if late_restab is None else LateOracleRestab(env, *late_restab)
     key = "stabilize_point"
     components = Components(
-        acting=ExpertActing(env, expert),
+        acting=ExpertActing(env, expert) if acting is None else acting,
         keypoint=None if condition == "none" else OraclePoint(env, "poor_point" if condition == "poor" else key),
         grasp=OracleGraspPoint(env),
         restab=None if condition in ("none", "no_restab") else restab,
     )
-    config = replace(SCRIPTED_LOOP, stabilize=condition != "none")
+    config = replace(SCRIPTED_LOOP, stabilize=condition != "none", reset_after_restab=acting is not None)
     return components, config
 
 
@@ -93,6 +98,7 @@ def run_scripted_episode(
     max_steps: int | None = None,
     robot: SimRobot | None = None,
     late_restab: tuple[int, int] | None = None,
+    acting: Policy | None = None,
 ) -> EpisodeResult:
     """Play one episode (after ``env.reset``) with the scripted actor under a stabilizer condition.
 
@@ -102,12 +108,13 @@ def run_scripted_episode(
         robot: an existing :class:`SimRobot` over ``env`` (so a caller can watch ``robot.roles``).
         late_restab: ``(j, steps)``: when the ``j``-th restabilize (0-based) becomes needed, keep acting ``steps``
             more control steps first (restab datasets need frames after the moment, labelled 1).
+        acting: a learned π^a that acts instead of ``expert`` (restab rollouts of the policy f^r will run beside).
     """
     robot = robot or SimRobot(env, {}, budget=max_steps)
     if max_steps is not None:
         robot.budget = int(max_steps)
     robot.roles.observers.extend(observers or [])
-    components, config = scripted_components(env, condition, expert, late_restab)
+    components, config = scripted_components(env, condition, expert, late_restab, acting)
     log = StabilizeActLoop(robot, components, config).run()
     if log.end_cause == EndCause.EXCEPTION.value:  # with oracle parts only a bug raises: never a quiet bad episode
         raise ScriptedEpisodeError(f"scripted {condition} episode of {env.task.name} raised: {log.reason}")
