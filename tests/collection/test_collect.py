@@ -95,8 +95,9 @@ def test_restab_rollouts_of_a_continuous_task_delay_each_restabilize_in_turn(tmp
 
 def test_restab_rollouts_of_a_learned_actor_come_from_its_own_actions(tmp_path, monkeypatch):
     """``actor``: a π^a acts in the restab rollouts instead of the scripted actor (DAgger-style frames for f^r),
-    the oracle still labelling; the set resumes a scripted one from its next seed. The π^a here is a stand-in that
-    acts like the clean expert (an untrained one never reaches a restabilize); the loader is tested below."""
+    the oracle still labelling; the set resumes a scripted one (from its last seed, which a resume redoes). The
+    π^a here is a stand-in that acts like the clean expert (an untrained one never reaches a restabilize); the
+    loader is tested below."""
     from buds.collection import episode
     from buds.parallel import state
     from buds.policy.oracle import ExpertActing
