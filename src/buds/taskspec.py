@@ -157,6 +157,12 @@ class TaskSpec:
         camera ray down to this height (:meth:`buds.runtime.sim_robot.SimRobot.hold`)."""
         return None
 
+    def actor_aside_position(self) -> np.ndarray | None:
+        """Where an actor that holds its tool waits while the stabilizer restabilizes, out of the keypoint camera's
+        view (world TCP position (3,), orientation kept); it moves back before it acts again
+        (:meth:`buds.runtime.roles.Roles.step_aside`). ``None`` (default): it stays where it is."""
+        return None
+
     def park_position(self, arm: str) -> np.ndarray:
         """Where an arm waits when it has no role to play (the ``none`` stabilizer condition)."""
         x = -0.42 if arm == "left" else 0.42

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from buds.errors import ConfigError
+from buds.real.config import RealConfig
 from buds.real.fake_rtde import SAFETY_PROTECTIVE
 from buds.real.pose import pose_to_matrix
 from buds.real.session import run_episode
@@ -271,3 +273,38 @@ def test_actor_pregrasps_with_f_g_then_acts(tmp_path):
     actor = c.robot.arms[c.config.actor_arm].read().T_world_tcp[:3, 3]
     acted = sum(1 for e in result.log.events if e.state == "act" and e.latency_ms is not None and not e.note)
     np.testing.assert_allclose(actor, grasp + [0, 0, 0.002 * acted], atol=0.0025)
+
+
+def _actor_tcp(cell) -> np.ndarray:
+    arm = cell.robot.arms[cell.config.actor_arm]
+    return (arm.T_world_base @ pose_to_matrix(cell.arm("actor").tcp_pose()))[:3, 3]
+
+
+def test_actor_steps_aside_in_checked_steps_and_comes_back(tmp_path):
+    """``actor_aside`` (Cut Vegetable's knife out of the overhead view while the stabilizer restabilizes): the
+    actor goes there in bounded servo steps and back to the pose it left; without one in the config, nothing moves."""
+    home = Cell(tmp_path).robot._readings["right"].T_world_tcp[:3, 3].copy()
+    aside = home + np.array([0.05, -0.03, 0.04])
+    cell = Cell(tmp_path, RealConfig(actor_holds_tool=True, budget_steps=200, actor_aside=tuple(aside)))
+    start = _actor_tcp(cell)
+    sent = len(cell.sent("actor"))
+    result = cell.robot.actor_aside()
+    assert result.success and result.steps > 0, result
+    np.testing.assert_allclose(_actor_tcp(cell), aside, atol=2e-3)
+    moves = np.array([s[2][:3] for s in cell.sent("actor")[sent:]])  # base frame: the same distances
+    assert (
+        len(moves) >= 2 and np.linalg.norm(np.diff(moves, axis=0), axis=1).max() <= cell.config.limits.max_step_m + 1e-9
+    )
+    assert cell.robot.actor_aside().steps == 0  # already aside
+    assert cell.robot.actor_back().success
+    np.testing.assert_allclose(_actor_tcp(cell), start, atol=2e-3)
+    plain = Cell(tmp_path)
+    before = len(plain.sent("actor"))
+    assert "no actor_aside" in plain.robot.actor_aside().reason and len(plain.sent("actor")) == before
+
+
+def test_actor_aside_must_be_a_finite_point():
+    with pytest.raises(ConfigError, match="actor_aside"):
+        RealConfig(actor_aside=(0.1, float("nan"), 0.3))
+    with pytest.raises(ConfigError, match="actor_aside"):
+        RealConfig(actor_aside=(0.1, 0.2))

@@ -40,6 +40,7 @@ class FakeRobot:
         self.actor_releases = 0
         self.parked: list[str] = []
         self.views_cleared: list[str] = []
+        self.asides: list[str] = []  # "aside" / "back", in call order
         self.holding_actor = actor_grasped
         self.release_at: set[int] = set()  # acted-step counts at which the actor must let go
         self.hold_succeeds = True
@@ -85,6 +86,14 @@ class FakeRobot:
         self.views_cleared.append(role)
         self.steps += 3
         return MotionResult(True, 3)
+
+    def actor_aside(self):
+        self.asides.append("aside")
+        return MotionResult(True, 0)
+
+    def actor_back(self):
+        self.asides.append("back")
+        return MotionResult(True, 0)
 
     def park(self, role):
         self.parked.append(role)

@@ -54,6 +54,7 @@ def test_restabilize_path_resets_policy_and_regrasps_after_release():
     assert "pregrasp" in seq[6:]  # the actor let go at acting step 6 and grasped again
     assert robot.actor_releases == 1 and len(robot.grasps) == 1
     assert robot.views_cleared == ["stabilizer", "actor"]  # before f^k looks again, before f^g looks
+    assert robot.asides == ["aside", "back"]  # the actor waits aside during the restabilize, then comes back
     fired = [e for e in log.events if e.restab]
     assert len(fired) == 1 and fired[0].state == "act"
     assert acting.resets == 3  # start, after the restabilize, after the re-grasp

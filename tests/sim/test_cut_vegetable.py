@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from buds.runtime.scripted import run_scripted_episode
+from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
 
@@ -92,6 +93,45 @@ def test_cut_switches_off_the_flesh_only_where_the_blade_went_through():
     assert active[[g for g in range(len(active)) if g not in cut_gaps]].all()
     # The piece cut off is 1–4 cm long.
     assert 0.01 <= (cut_gaps[0] + 1) * 0.005 <= 0.04
+    # Each cut made shows as a dark line, the others are hidden; a reset hides them all again.
+    alpha = env.model.geom_rgba[task._cut_geom, 3]
+    assert np.all(alpha[cut_gaps] == 1.0) and np.all(np.delete(alpha, cut_gaps) == 0.0)
+    env.reset(seed=4)
+    assert np.all(env.model.geom_rgba[task._cut_geom, 3] == 0.0)
+    env.close()
+
+
+def test_the_knife_waits_out_of_view_while_the_stabilizer_restabilizes_then_comes_back():
+    """Lifted over the cut, the knife's arm covered the vegetable from the overhead camera just when f^k looked
+    for the next hold. It now steps aside (its arm clear of the vegetable in the keypoint image) and returns to
+    the same pose before it cuts again."""
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=0)
+    task: CutVegetable = env.task
+    robot = SimRobot(env, {})
+    arm = task.actor_arm
+    changes: list[tuple[str, np.ndarray, np.ndarray]] = []  # (phase, knife TCP, TCP target) before its first step
+    targets = robot.roles.arms.target_pose
+    robot.roles.phase_listeners.append(
+        lambda phase: changes.append((phase, env.tcp_pose(arm)[0].copy(), targets(arm)[0].copy()))
+    )
+    expert = task.make_actor_expert(np.random.default_rng(0))
+    result = run_scripted_episode(env, "oracle", expert, robot=robot)
+    assert result.progress >= 0.95 and result.restabilizations == 2
+    aside = task.actor_aside_position()
+    first, *later = [tcp for phase, tcp, _ in changes if phase == "stabilize"]
+    assert np.linalg.norm(first - aside) > 0.05  # the first hold: the knife at its start pose
+    assert len(later) == 2 and all(np.linalg.norm(p - aside) < 0.01 for p in later)
+    phases = [phase for phase, *_ in changes]
+    leaves = [i for i in range(1, len(phases)) if phases[i] == "aside" and phases[i - 1] == "act"]
+    assert len(leaves) == 2, phases
+    for k in leaves:
+        back = next(j for j in range(k + 2, len(phases)) if phases[j] == "act")  # after stepping aside and back
+        assert np.linalg.norm(changes[back][1] - changes[k][2]) < 0.003  # the pose it was commanded to
+    # The knife's wrist is out of the keypoint camera's view of the vegetable: it projects beyond its far end.
+    px_knife = env.camera(task.keypoint_camera).project(aside[None])[0][0]
+    px_end = env.camera(task.keypoint_camera).project(task.point_at_arc(env, 0.0)[None])[0][0]
+    assert px_knife[0] - px_end[0] > 40  # pixels at the policy width, to the right of the vegetable's cut end
     env.close()
 
 

@@ -6,7 +6,7 @@
     {"arms": {"left": {ip, T_world_base, home_q, tcp_offset, gripper_port}, "right": {...}},
      "stabilizer_arm": "left", "cameras": {"overhead": {serial, width, height, fps}}, "keypoint_camera": ...,
      "calibration": "calibration.json", "models": "models/marker_cap", "action_space": "xyz",
-     "grasp_rotvec_world": [3.1416, 0, 0], "budget_steps": 600, "actor_holds_tool": false,
+     "grasp_rotvec_world": [3.1416, 0, 0], "budget_steps": 600, "actor_holds_tool": false, "actor_aside": [],
      "recorded_frames": "frames/", "limits": {... SafetyLimits fields ...}}
 """
 
@@ -88,6 +88,9 @@ class RealConfig:
         grasp_rotvec_world: fixed grasp orientation of both TCPs (axis-angle, world); default: pointing down.
         budget_steps: control steps per episode.
         actor_holds_tool: the actor starts holding its tool (pre-grasped, as in Cut Vegetable).
+        actor_aside: world TCP position ``[x, y, z]`` (m) where the actor waits, orientation kept, while the
+            stabilizer restabilizes, out of the keypoint camera's view of the object (Cut Vegetable's knife); empty
+            (default): the actor stays where it is.
         recorded_frames: frames folder ``--dry-run`` replays (``buds.real.recorded``).
         limits: the safety limits.
     """
@@ -104,6 +107,7 @@ class RealConfig:
     grasp_rotvec_world: tuple[float, ...] = (np.pi, 0.0, 0.0)
     budget_steps: int = 600
     actor_holds_tool: bool = False
+    actor_aside: tuple[float, ...] = ()
     recorded_frames: str = ""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
 
@@ -116,6 +120,10 @@ class RealConfig:
             raise ConfigError(f"keypoint_camera={self.keypoint_camera!r}; valid cameras: {sorted(self.cameras)}")
         if self.action_space not in ACTION_SPACES:
             raise ConfigError(f"action_space={self.action_space!r}; valid: {list(ACTION_SPACES)}")
+        aside = np.asarray(self.actor_aside, float)
+        if aside.size and (aside.shape != (3,) or not np.all(np.isfinite(aside))):
+            raise ConfigError(f"actor_aside={list(self.actor_aside)!r}; need [x, y, z] in m (world), or [] for none")
+        object.__setattr__(self, "actor_aside", tuple(float(v) for v in aside))
         if not 1 <= self.budget_steps <= 100_000:
             raise ConfigError(f"budget_steps={self.budget_steps}; allowed: 1 .. 100000")
 
@@ -129,6 +137,7 @@ class RealConfig:
         out["arms"] = {a: dataclasses.asdict(c) for a, c in self.arms.items()}
         out["cameras"] = {n: dataclasses.asdict(c) for n, c in self.cameras.items()}
         out["grasp_rotvec_world"] = list(self.grasp_rotvec_world)
+        out["actor_aside"] = list(self.actor_aside)
         out["limits"] = self.limits.to_dict()
         return out
 

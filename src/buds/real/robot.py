@@ -118,6 +118,7 @@ class URBimanualRobot(AnsweredByMonitor):
         self.safety_error: SafetyError | None = None
         self.recorder = None  # an EpisodeWriter: every acting step's observation and action (restab labelling)
         self._last_obs: dict[str, np.ndarray] | None = None
+        self._aside_from: np.ndarray | None = None  # actor TCP pose before actor_aside
 
     @property
     def actor_space(self) -> str:
@@ -377,6 +378,27 @@ class URBimanualRobot(AnsweredByMonitor):
         start = self.steps
         ok = self._move_to({arm: self._home(arm)})
         return MotionResult(ok, self.steps - start, "" if ok else "did not reach the home pose")
+
+    def actor_aside(self) -> MotionResult:
+        """Actor: to ``config.actor_aside`` (orientation kept) in checked steps; nothing without one."""
+        if not self.config.actor_aside or self._aside_from is not None:
+            return MotionResult(True, 0, "" if self.config.actor_aside else "no actor_aside in the config; not moved")
+        self._aside_from = self._readings[self.actor].T_world_tcp.copy()
+        goal = self._aside_from.copy()
+        goal[:3, 3] = self.config.actor_aside
+        return self._motion({self.actor: goal}, "did not reach actor_aside")
+
+    def actor_back(self) -> MotionResult:
+        """Actor: back to the pose :meth:`actor_aside` took it from (nothing if it did not step aside)."""
+        if self._aside_from is None:
+            return MotionResult(True, 0)
+        goal, self._aside_from = self._aside_from, None
+        return self._motion({self.actor: goal}, "did not get back from actor_aside")
+
+    def _motion(self, goals: dict[str, np.ndarray], failure: str) -> MotionResult:
+        start = self.steps
+        ok = self._move_to(goals)
+        return MotionResult(ok, self.steps - start, "" if ok else failure)
 
     def park(self, role: str) -> MotionResult:
         """Let go, lift, and move the ``"actor"`` or ``"stabilizer"`` to its home pose."""

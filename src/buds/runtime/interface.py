@@ -77,6 +77,13 @@ class BimanualRobot(Protocol):
         """Move the ``"actor"`` or ``"stabilizer"`` out of the keypoint camera's view (e.g. to its start pose)
         if it holds nothing; an arm that holds something stays."""
 
+    def actor_aside(self) -> MotionResult:
+        """Actor: move what it holds out of the keypoint camera's view while the stabilizer restabilizes, where the
+        task names a place for it (:meth:`~buds.taskspec.TaskSpec.actor_aside_position`); elsewhere nothing moves."""
+
+    def actor_back(self) -> MotionResult:
+        """Actor: back to where :meth:`actor_aside` took it from (nothing moves if it did not step aside)."""
+
     def park(self, role: str) -> MotionResult:
         """Move the ``"actor"`` or ``"stabilizer"`` to its parking pose, letting go of what it holds (an episode
         without that role, e.g. ``buds check-task``'s ``none`` stabilizer)."""

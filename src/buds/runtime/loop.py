@@ -364,6 +364,7 @@ class StabilizeActLoop:
             self._stab_tries = 0
             self._grasp_tries = 0  # a new stabilizing point starts a new acting segment
             if self._restabilizing:
+                self.robot.actor_back()  # from where it waited (if it stepped aside)
                 self.log.restabilizations += 1
             if not self._restabilizing or self.config.reset_after_restab:
                 self.c.acting.reset()
@@ -477,8 +478,10 @@ class StabilizeActLoop:
         self._event(restab=fire, restab_prob=prob, latency_ms=latency)
 
     def _restabilize(self) -> None:
-        """The actor pauses; the stabilizer takes a fresh point (see ``LoopConfig.clear_view`` for the order)."""
+        """The actor pauses (out of the keypoint camera's view where the task says where: ``actor_aside``); the
+        stabilizer takes a fresh point (see ``LoopConfig.clear_view`` for the order)."""
         self._restabilizing = True
+        self.robot.actor_aside()
         if self.c.stabilizer_policy is not None:
             self._release()
             self.c.stabilizer_policy.reset()

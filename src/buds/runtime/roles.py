@@ -54,8 +54,10 @@ class Roles:
         # Where a carrying stabilizer took its object: it carries it back there to clear the view (``release``).
         self._start_pos = arms.tcp_pose(self.stabilizer)[0].copy()
         self.done = False
+        self._aside_from: tuple[np.ndarray, np.ndarray] | None = None  # actor target pose before step_aside
         # What the arms are doing, for observers (recorders label steps by it): "idle", "stabilize" (the
-        # stabilizer moving to a point and grasping), "release", "park", "actor_grasp", "act".
+        # stabilizer moving to a point and grasping), "release", "park", "aside" (the actor stepping out of view and
+        # back, :meth:`step_aside`), "actor_grasp", "act".
         self._phase = "idle"
         self.phase_listeners: list[Callable[[str], None]] = []
 
@@ -222,6 +224,25 @@ class Roles:
             target_pos, target_rot = self.arms.target_pose(arm)
             self.move(arm, target_pos - APPROACH_HEIGHT_M * target_rot[:, 2], max_steps=10, tol_m=0.01)
         return self.move(arm, self.spec.park_position(arm), max_steps=40, tol_m=0.01)
+
+    def step_aside(self) -> MoveResult:
+        """Actor: carry what it holds to the task's :meth:`~buds.taskspec.TaskSpec.actor_aside_position`, out of
+        the keypoint camera's view, while the stabilizer restabilizes; :meth:`step_back` returns it. Nothing moves
+        where the task names no such place or the actor is aside already."""
+        pos = self.spec.actor_aside_position()
+        if pos is None or self._aside_from is not None:
+            return MoveResult(True, 0)
+        self._aside_from = tuple(x.copy() for x in self.arms.target_pose(self.actor))
+        self.phase = "aside"
+        return self.move(self.actor, pos, max_steps=40, tol_m=0.01)
+
+    def step_back(self) -> MoveResult:
+        """Actor: back to the pose :meth:`step_aside` took it from (nothing if it did not step aside)."""
+        if self._aside_from is None:
+            return MoveResult(True, 0)
+        (pos, rot), self._aside_from = self._aside_from, None
+        self.phase = "aside"
+        return self.move(self.actor, pos, rot, max_steps=40, tol_m=0.003)
 
     def actor_grasp(self, point_world: np.ndarray) -> MoveResult:
         """Actor: reach the pre-grasp above ``point_world`` and grasp (the acting policy starts from here)."""

@@ -172,6 +172,12 @@ class SimRobot(AnsweredByMonitor):
             return MotionResult(True, 0, "already out of view")
         return _result(self.roles.park(arm))
 
+    def actor_aside(self) -> MotionResult:
+        return _result(self.roles.step_aside())
+
+    def actor_back(self) -> MotionResult:
+        return _result(self.roles.step_back())
+
     def park(self, role: str) -> MotionResult:
         arm = {"actor": self.roles.actor, "stabilizer": self.roles.stabilizer}[role]
         return _result(self.roles.park(arm))

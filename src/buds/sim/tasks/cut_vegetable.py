@@ -39,6 +39,8 @@ POOR_FROM_END_M = 0.008  # the poor hold: the far end
 REGION_M = (0.0125, 0.026)  # valid hold centres, distance from the next cut line on the remaining side
 END_HOLD_M = 0.006  # the oracle's hold centre at least this far from the far end (pads on the flesh, not past it)
 BLADE_CLEAR_M = 0.05  # blade lifted this far above the vegetable: safe to restabilize
+CUT_LINE_HALF_M = 0.001  # a cut shows as a dark line this wide either side of its gap (see CutVegetable.xml)
+CUT_LINE_RGB = (0.05, 0.06, 0.03)
 SPAWN_X = (-0.03, 0.03)  # vegetable centre
 SPAWN_Y = (0.50, 0.58)
 # Light slices (≈1 g) need near-hard contacts, or the pads squeeze straight through them (docs/simulation.md); the
@@ -50,6 +52,7 @@ _CONTACT = (
     'class="object" contype="4" conaffinity="5" priority="1" solref="0.004 1" solimp="0.999 0.9999 0.001" '
     'friction="0.05 0.001 0.0001"'
 )
+ACTOR_ASIDE = np.array([0.25, 0.40, 0.35])  # knife TCP while f^k looks: its arm is out of the vegetable's view
 R_STABILIZER = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # fingers close across the vegetable
 
 
@@ -185,7 +188,7 @@ class CutVegetable(Task):
     # camera renders only when f^k looks (buds.runtime.sim_robot.OnDemandObservation).
     keypoint_min_width = 640
     variants = ("train", "easy", "hard")
-    max_steps = 300
+    max_steps = 330  # 300 for the cuts and holds, 30 for the knife stepping aside during the two restabilizes
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
     actor_pregrasped = True  # the knife is in the actor's gripper from the start
 
@@ -240,6 +243,12 @@ class CutVegetable(Task):
                 f'<geom type="box" size="{_fmt([length / 2, w * 0.38, 0.0005])}" pos="0 0 {h - 0.0005:.6g}" '
                 f'material="veg/face" class="visual"/>'
             )
+            if i < N_FINE:  # the cut across gap i, hidden until it is made (_show_cuts)
+                top = max(h, self._slice_dims(i + 1)[3]) + 0.0003
+                visual += (
+                    f'<geom name="veg/{i}/cut" type="box" size="{_fmt([CUT_LINE_HALF_M, w / 2 + 0.0003, top / 2])}" '
+                    f'pos="{-PITCH_M / 2:.6g} 0 {top / 2:.6g}" rgba="{_fmt(CUT_LINE_RGB)} 0" class="visual"/>'
+                )
             ixx = m * (w**2 + h**2) / 12
             iyy = m * (length**2 + h**2) / 12
             izz = m * (length**2 + w**2) / 12
@@ -292,6 +301,8 @@ class CutVegetable(Task):
         self._qadr = np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in self._body])
         self._flesh = np.array([model.equality(f"veg/flesh{i}").id for i in range(self.n_bodies - 1)])
         self._tip = model.site("knife_tip").id
+        self._cut_geom = np.array([model.geom(f"veg/{i}/cut").id for i in range(N_FINE)])
+        self._model = model
         self._rest_x = np.array([self.spec.length_m / 2 - self._slice_dims(i)[0] for i in range(self.n_bodies)])
         self._dims = np.array([self._slice_dims(i) for i in range(self.n_bodies)])  # (n, 4)
         self._mass = model.body_mass[self._body].copy()
@@ -320,6 +331,15 @@ class CutVegetable(Task):
         self._prev_tip = env.data.site_xpos[self._tip].copy()
         self._dragging = False
         self._held_slices: list[int] = []  # slices in the stabilizer's grasp
+        self._show_cuts(env.data)
+
+    def _show_cuts(self, d: mujoco.MjData) -> None:
+        """Draw each cut made as a dark line across the vegetable; hide the others.
+
+        A stand-in for what a camera sees of a real cut: a seam between the cut faces. The slices' visuals touch,
+        so without it a cut whose piece stayed in place is invisible, and f^k and f^r would have to tell from
+        the knife where the vegetable was cut (docs/simulation.md)."""
+        self._model.geom_rgba[self._cut_geom, 3] = 1.0 - d.eq_active[self._flesh[:N_FINE]]
 
     needs_substep = True
 
@@ -399,6 +419,7 @@ class CutVegetable(Task):
         if tip[2] > BOARD_TOP_M + 0.002 or len(self._cuts) >= N_CUTS or not d.eq_active[self._flesh[gap]]:
             return
         d.eq_active[self._flesh[gap]] = 0  # the blade is through: the flesh across this gap is cut
+        self._show_cuts(d)
         motion, twist = self._worst
         if gap > self._frontier:
             length = (gap - self._frontier) * PITCH_M
@@ -510,6 +531,11 @@ class CutVegetable(Task):
     # --- roles -------------------------------------------------------------------------------------------
     def stabilizer_grasp_rot(self) -> np.ndarray:
         return R_STABILIZER.copy()
+
+    def actor_aside_position(self) -> np.ndarray:
+        """The knife waits up and to the right while the stabilizer restabilizes: lifted over the cut, its arm
+        covered the vegetable from the overhead camera, and f^k learnt to hold beside the arm."""
+        return ACTOR_ASIDE.copy()
 
     def make_actor_expert(self, rng: np.random.Generator, noise: float = 0.0) -> CutExpert:
         return CutExpert(rng, noise)
