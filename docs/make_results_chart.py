@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from buds.pipeline.plan import benchmark_tasks, starts_of
-from buds.pipeline.report import _title, bar_chart
+from buds.pipeline.report import bar_chart, row_title
 
 ROOT = Path(__file__).resolve().parent.parent
 COLUMNS = ("bc-stabilizer", "no-restable", "buds", "monolithic", "oracle")  # Table 1's order after the task
@@ -33,7 +33,7 @@ def table1_rows(readme: str, default_trials: int = 10) -> list[dict]:
     header = next((i for i, line in enumerate(lines) if line.startswith("| Task | BC-Stabilizer |")), None)
     if header is None:
         raise ValueError("README.md has no Table 1 (a line starting '| Task | BC-Stabilizer |')")
-    titles = {_title(t, s): (t, s) for t in benchmark_tasks() for s in starts_of(t)}
+    titles = {row_title(t, s): (t, s) for t in benchmark_tasks() for s in starts_of(t)}
     rows = []
     for line in lines[header + 2 :]:
         if not line.startswith("|"):

@@ -13,7 +13,8 @@ from buds.sim.task import task_class
 from buds.taskspec import PaperFigures
 
 
-def _title(task: str, start: str = "") -> str:
+def row_title(task: str, start: str = "") -> str:
+    """A table row's name: the task's title, and its start condition in brackets (``Jacket Zip (Clean)``)."""
     return task_class(task).title + (f" ({start.capitalize()})" if start else "")
 
 
@@ -71,7 +72,7 @@ def table1(rows: list[dict], tasks: tuple[str, ...]) -> str:
                 _pct(oracle),
                 f"{_failures(_find(rows, task, 'buds', start=start))} (paper {_counts(fails)})",
             ]
-            lines.append(f"| {_title(task, start)} | " + " | ".join(cells) + " |")
+            lines.append(f"| {row_title(task, start)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -93,7 +94,7 @@ def table2(rows: list[dict], tasks: tuple[str, ...]) -> str:
         if e is not None and h is not None:
             counts = " / ".join(str(e["failures"].get(k, 0) + h["failures"].get(k, 0)) for k in FAILURE_LABELS)
         lines.append(
-            f"| {_title(task)} | {_pct(e)} (paper {_paper(easy)}) | {_pct(h)} (paper {_paper(hard)}) | "
+            f"| {row_title(task)} | {_pct(e)} (paper {_paper(easy)}) | {_pct(h)} (paper {_paper(hard)}) | "
             f"{_pct(h40)} (paper {_paper(hard40)}) | {counts} (paper {_counts(fails)}) |"
         )
     return "\n".join(lines)
@@ -113,7 +114,7 @@ def ablation_table(rows: list[dict], tasks: tuple[str, ...]) -> str:
         cells = [_pct(_find(rows, task, "buds", start=start))]
         cells += [_pct(_find(rows, task, method, start=start)) for method in ABLATIONS]
         cells += [_pct(_find(rows, task, "oracle", start=start)), _failures(_find(rows, task, "buds", start=start))]
-        lines.append(f"| {_title(task, start)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {row_title(task, start)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -149,7 +150,7 @@ def bar_chart(rows: list[dict], tasks: tuple[str, ...], path: Path) -> None:
         if paper is not None:
             ax.plot([i - 0.4, i + 0.4], [paper[0]] * 2, "k--", lw=1, label=None if labelled else "paper BUDS")
             labelled = True
-    ax.set_xticks(np.arange(len(groups)), [_title(t, s) for t, s in groups], fontsize=8)
+    ax.set_xticks(np.arange(len(groups)), [row_title(t, s) for t, s in groups], fontsize=8)
     ax.set_ylabel("task progress (%)")
     ax.set_ylim(0, 125)  # room above the 100 % bars for the legend
     ax.set_yticks(range(0, 101, 20))
@@ -213,7 +214,7 @@ def demos_chart(curve: dict[str, list[dict]], tasks: tuple[str, ...], path: Path
             yerr=[100 * p["std"] for p in points],
             marker="o",
             capsize=3,
-            label=_title(task, points[0]["start"]),
+            label=row_title(task, points[0]["start"]),
         )
     ax.set_xscale("log")  # 5, 10, 20, 40: evenly spaced
     ax.set_xticks(sorted(demos), [str(n) for n in sorted(demos)])
@@ -233,7 +234,7 @@ def demos_section(results: dict, tasks: tuple[str, ...]) -> str:
     curve = results.get("demos")
     if not curve:
         return ""
-    tables = "\n\n".join(f"### {_title(task)}\n{demos_table(curve[task])}" for task in tasks if task in curve)
+    tables = "\n\n".join(f"### {row_title(task)}\n{demos_table(curve[task])}" for task in tasks if task in curve)
     tiny = (
         " The tiny preset cuts each set to max(2, N // 10) demos, as it does every dataset."
         if results["preset"] == "tiny"
@@ -263,7 +264,7 @@ def selection_section(results: dict, tasks: tuple[str, ...]) -> str:
             + (" (kept)" if c["candidate"] == record["chosen"] else "")
             for c in record["candidates"]
         )
-        lines.append(f"- {_title(task)}: {cells}")
+        lines.append(f"- {row_title(task)}: {cells}")
     if not lines:
         return ""
     first, stop = chosen[next(t for t in tasks if t in chosen)]["seeds"]
@@ -286,7 +287,7 @@ def time_table(times: dict[str, dict[str, float]], tasks: tuple[str, ...]) -> st
         for k in total:
             total[k] += t[k]
         cells = [f"{t[k] / 60:.1f}" for k in total] + [f"{sum(t.values()) / 60:.1f}"]
-        lines.append(f"| {_title(task)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {row_title(task)} | " + " | ".join(cells) + " |")
     cells = [f"**{total[k] / 60:.1f}**" for k in total] + [f"**{sum(total.values()) / 60:.1f}**"]
     lines.append("| All | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -300,7 +301,7 @@ def latency_table(rows: list[dict]) -> str:
             lat = [r["latency_ms"][k] for k in ("median", "p95")]
             cells = " | ".join("—" if x is None else f"{x:.1f}" for x in lat)
             lines.append(
-                f"| {_title(r['task'])} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | {cells} |"
+                f"| {row_title(r['task'])} | {r['variant']} | {r.get('start') or '—'} | {r['method']} | {cells} |"
             )
     return "\n".join(lines)
 
