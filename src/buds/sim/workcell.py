@@ -33,6 +33,8 @@ WORKSPACE_LOW = np.array([-0.5, 0.12, 0.005])
 WORKSPACE_HIGH = np.array([0.5, 0.9, 0.75])
 # Fixed grasp orientation: approach axis straight down, closing direction along world x.
 CAMERA_FOVY_DEG = {"overhead": 40.0, "side": 55.0, "wrist": 75.0}
+SIDE_POS = np.array([0.0, 1.25, 0.7])  # the side camera, in front of the table, looking back at the arms
+SIDE_TARGET = np.array([0.0, 0.42, 0.12])  # the point at its image centre (TaskXml.side_view moves both)
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,9 @@ class TaskXml:
         graspable: body names a gripper may hold; the workcell creates an inactive weld per arm and body.
         option: extra attributes for ``<option>`` (e.g. ``{"integrator": "implicitfast"}``).
         extension: top-level elements (e.g. ``<extension>`` or ``<deformable>``).
+        side_view: ``(target (3,), distance m)``: the side camera looks at this point from this far, from the
+            workcell's side direction (front, 35° down), as one would mount it closer to a small scene; ``None``
+            (default): it sees the whole table (:data:`SIDE_TARGET`, :data:`SIDE_POS`).
     """
 
     assets: str = ""
@@ -58,11 +63,14 @@ class TaskXml:
     graspable: tuple[str, ...] = ()
     option: dict[str, str] = field(default_factory=dict)
     extension: str = ""
+    side_view: tuple[tuple[float, float, float], float] | None = None
 
     def __post_init__(self) -> None:
         unknown = set(self.tools) - set(ARMS)
         if unknown:
             raise ConfigError(f"TaskXml.tools has unknown arms {sorted(unknown)}; valid arms: {', '.join(ARMS)}")
+        if self.side_view is not None and not 0.1 <= self.side_view[1] <= 2.0:
+            raise ConfigError(f"TaskXml.side_view distance {self.side_view[1]} m; allowed: 0.1 .. 2.0")
 
 
 def base_pose(arm: str) -> tuple[np.ndarray, np.ndarray]:
@@ -106,12 +114,14 @@ def _arm_mount_xml(arm: str, tools: dict[str, str]) -> str:
     )
 
 
-def _cameras_xml() -> str:
+def _cameras_xml(side_view: tuple[tuple[float, float, float], float] | None = None) -> str:
     f = CAMERA_FOVY_DEG
-    side_pos = np.array([0.0, 1.25, 0.7])
-    target = np.array([0.0, 0.42, 0.12])
+    side_pos, target = SIDE_POS, SIDE_TARGET
     forward = target - side_pos
     forward /= np.linalg.norm(forward)
+    if side_view is not None:
+        target = np.asarray(side_view[0], float)
+        side_pos = target - side_view[1] * forward
     x_axis = np.array([-1.0, 0.0, 0.0])  # image right = -x when looking back at the arms
     y_axis = np.cross(-forward, x_axis)  # camera z = -forward; y = z × x
     return (
@@ -185,7 +195,7 @@ def build_xml(task: TaskXml | None = None, grip: gripper.GripperConfig | None = 
     {stand}
     {_arm_mount_xml("left", task.tools)}
     {_arm_mount_xml("right", task.tools)}
-    {_cameras_xml()}
+    {_cameras_xml(task.side_view)}
     {task.worldbody}
   </worldbody>
   <contact>{finger_excludes}{task.contact}</contact>

@@ -52,6 +52,10 @@ _CONTACT = (
     'class="object" contype="4" conaffinity="5" priority="1" solref="0.004 1" solimp="0.999 0.9999 0.001" '
     'friction="0.05 0.001 0.0001"'
 )
+# The side camera (π^a's and f^r's, with the wrist's) looks at the board from 35 cm instead of the table from 1 m:
+# from there the 8 cm vegetable was 10 of 160 pixels, and f^r could not see a cut or where the knife was over it.
+SIDE_TARGET = (0.0, 0.55, 0.03)
+SIDE_DISTANCE_M = 0.35
 ACTOR_ASIDE = np.array([0.25, 0.40, 0.35])  # knife TCP while f^k looks: its arm is out of the vegetable's view
 R_STABILIZER = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # fingers close across the vegetable
 
@@ -293,6 +297,7 @@ class CutVegetable(Task):
             contact=excludes,
             tools={self.actor_arm: knife},
             graspable=tuple(f"veg/{i}" for i in range(self.n_bodies)),
+            side_view=(SIDE_TARGET, SIDE_DISTANCE_M),
         )
 
     def bind(self, model: mujoco.MjModel) -> None:
