@@ -167,7 +167,7 @@ class CutVegetable(Task):
 
     | | |
     |---|---|
-    | observation | ``wrist_rgb``, ``side_rgb`` (policy), ``overhead_rgb`` (keypoints), depth, proprio, ee_pose |
+    | observation | ``wrist_rgb``, ``side_rgb`` (policy; the side camera aimed at the board from 35 cm), ``overhead_rgb`` (keypoints), depth, proprio, ee_pose |
     | actor action | Δ knife position (x, y, z) in m, \\|·\\| ≤ 0.05 per step |
     | variants | ``train`` jalapeño 8 cm, ``easy`` zucchini 16.5 cm, ``hard`` celery 9 cm |
     | progress | good cuts / 3 (of the first three cuts) |
