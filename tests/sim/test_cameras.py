@@ -144,3 +144,17 @@ def test_the_keypoint_camera_renders_at_the_tasks_minimum_width_and_its_calibrat
         assert np.median(np.abs(depth4 - depth1)) < 1e-3
     finally:
         env.close()
+
+
+def test_a_task_can_aim_the_side_camera_and_a_bad_distance_is_refused():
+    """``TaskXml.side_view`` moves the side camera along its viewing direction to look at a point from a distance."""
+    from buds.errors import ConfigError
+    from buds.sim.workcell import SIDE_POS, SIDE_TARGET, TaskXml, _cameras_xml
+
+    forward = (SIDE_TARGET - SIDE_POS) / np.linalg.norm(SIDE_TARGET - SIDE_POS)
+    xml = _cameras_xml(((0.0, 0.5, 0.0), 0.4))
+    side = xml[xml.index('name="side"') :]
+    pos = np.array([float(v) for v in side.split('pos="')[1].split('"')[0].split()])
+    np.testing.assert_allclose(pos, np.array([0.0, 0.5, 0.0]) - 0.4 * forward, atol=1e-5)
+    with pytest.raises(ConfigError, match="side_view"):
+        TaskXml(side_view=((0.0, 0.5, 0.0), 0.01))

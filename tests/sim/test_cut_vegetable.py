@@ -9,6 +9,7 @@ from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
+from buds.sim.workcell import SIDE_POS
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps
 # Without a hold, the knife leaving the flesh can flick a cut-off piece (up to ~8 cm in one step was seen).
@@ -187,3 +188,21 @@ def test_twist_is_measured_between_the_cut_and_the_hold():
     _, twist = task._disturbance(wobbled, gap)
     assert twist < np.deg2rad(1.5)
     env.close()
+
+
+def test_the_side_camera_sees_the_vegetable_large_enough_to_tell_a_cut():
+    """π^a and f^r read the wrist and side cameras (the paper's choice for this task). From the workcell's whole-table
+    view the vegetable was 10 of 160 pixels wide; aimed at the board from 35 cm it is over 20, and a 5 mm piece
+    spans more than a pixel."""
+    env = BudsEnv("cut_vegetable", cameras=("side",), depth=False, width=160, height=120)
+    env.reset(seed=0)
+    task: CutVegetable = env.task
+    ends = np.stack([task.point_at_arc(env, 0.0), task.point_at_arc(env, task.spec.length_m - 1e-3)])
+    px = env.camera("side").project(ends)[0]
+    assert np.all((px >= 0) & (px < [160, 120]))
+    assert abs(px[1, 0] - px[0, 0]) > 20
+    env.close()
+    other = BudsEnv("marker_cap", cameras=("side",), depth=False, width=160, height=120)
+    other.reset(seed=0)
+    np.testing.assert_allclose(other.camera("side").T_world_cam[:3, 3], SIDE_POS, atol=1e-6)
+    other.close()
