@@ -65,10 +65,37 @@ def test_restab_rollout_has_delayed_positives_boundary_and_spread_negatives(tmp_
     assert len(labels) == 100 and np.all(np.diff(steps) > 0)  # the paper's 100 frames, in time order
     ones = np.flatnonzero(labels)
     assert len(ones) == 34 and np.all(np.diff(steps[ones]) == 1)  # the delayed restabilize: a run of 1s
-    before = np.arange(ones[0] - 33, ones[0])
+    before = np.arange(ones[0] - 22, ones[0])
     assert np.all(labels[before] == 0) and np.all(np.diff(steps[before]) == 1)  # the frames just before, all 0
     assert steps[0] < 5  # spread 0s: the first frames of the first hold
     assert (labels[ones[-1] + 1 :] == 0).sum() > 10  # and the segments after it (the last one included)
+
+
+def test_restab_rollout_keeps_the_first_frames_after_each_hold_as_negatives():
+    """Just after a restabilize the scene is the one f^r called 1 a moment before, but for the new hold (a Cut
+    Vegetable knife back over the last cut fired it again 10 steps after a good restabilize): the first 0s of every
+    acting segment are in the set, beside the 1s, the 0s before them and 0s spread over the rest."""
+    from types import SimpleNamespace
+
+    from buds.collection.episode import AFTER_HOLD_FRAMES, RESTAB_FRAMES, _record_restab
+
+    def step(phase, needed=False):
+        return (phase, {"side_rgb": np.zeros(1)}, None, {"oracle": SimpleNamespace(restabilize_needed=needed)})
+
+    # Acting frames 0-99 (40 zeros, then the delayed restabilize's 60 ones), the hold, 100-149, a hold, 150-179.
+    steps = [step("act") for _ in range(40)] + [step("act", True) for _ in range(60)]
+    steps += [step("stabilize") for _ in range(8)] + [step("act") for _ in range(50)]
+    steps += [step("aside") for _ in range(5)] + [step("act") for _ in range(30)]
+    kept: list[tuple[int, int]] = []
+    tape = SimpleNamespace(add_step=lambda images, label, step: kept.append((step, label)), end_episode=lambda s: None)
+    _record_restab(tape, steps, ("side",), seed=0)
+    frames = dict(kept)
+    assert len(frames) == RESTAB_FRAMES
+    assert sum(frames.values()) == 34 and all(frames[k] for k in range(40, 74))  # the first 34 ones
+    assert all(k in frames for k in range(18, 40))  # the 0s just before them
+    per_start = -(-AFTER_HOLD_FRAMES // 3)
+    for start in (0, 100, 150):  # the first frames of each segment, after each hold
+        assert all(frames.get(k) == 0 for k in range(start, start + min(per_start, 3))), start
 
 
 def test_bad_collection_config_is_refused(tmp_path):

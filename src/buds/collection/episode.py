@@ -27,6 +27,7 @@ from buds.sim.env import ARMS, BudsEnv
 from buds.sim.scripted import ActorExpert
 
 RESTAB_FRAMES = 100  # per rollout, as the paper
+AFTER_HOLD_FRAMES = 11  # of them the first 0s of each acting segment (after each hold), hard negatives for f^r
 
 # One writer call: (method name, positional args, keyword args); an item is the calls that store one unit.
 Call = tuple[str, tuple, dict]
@@ -267,11 +268,13 @@ def _record_snapshots(config, env, tape: _Tape, snapshots: list[dict], seed: int
 
 
 def _record_restab(tape: _Tape, steps, cameras, seed: int) -> None:
-    """One restab rollout of ``RESTAB_FRAMES`` frames over the acting and pre-grasp steps, in three thirds: the 1s
-    from the first one on (the delayed restabilize), the 0s just before it (the hard negatives at the boundary) and 0s
-    spread evenly over the rest of the episode — every segment, including the first frames after each hold and the
-    segment after the last restabilize, which f^r sees at run time and must call 0."""
-    frames = [s for s in steps if s[0] in ("act", "actor_grasp")]
+    """One restab rollout of ``RESTAB_FRAMES`` frames over the acting and pre-grasp steps: a third the 1s from the
+    first one on (the delayed restabilize); hard negatives, two thirds of a third the 0s just before it and one
+    third the first 0s after each hold (:data:`AFTER_HOLD_FRAMES`); and 0s spread evenly over the rest of the
+    episode — every segment, including the segment after the last restabilize, which f^r sees at run time and must
+    call 0."""
+    acting = [i for i, s in enumerate(steps) if s[0] in ("act", "actor_grasp")]
+    frames = [steps[i] for i in acting]
     labels = np.array([s[3]["oracle"].restabilize_needed for s in frames])
     ones = np.flatnonzero(labels)
     if len(ones) == 0:
@@ -279,11 +282,17 @@ def _record_restab(tape: _Tape, steps, cameras, seed: int) -> None:
     third = RESTAB_FRAMES // 3
     ones = ones[: RESTAB_FRAMES - 2 * third]
     zeros = np.flatnonzero(~labels)
-    boundary = zeros[zeros < ones[0]][-third:]
-    rest = np.setdiff1d(zeros, boundary)
-    take = min(len(rest), RESTAB_FRAMES - len(ones) - len(boundary))
+    boundary = zeros[zeros < ones[0]][-(third - AFTER_HOLD_FRAMES) :]
+    # Just after a hold the scene is the one f^r called 1 a moment before, but for where the stabilizer holds:
+    # a Cut Vegetable knife back over the last cut fired f^r again 10 steps after a good restabilize.
+    starts = [k for k in range(len(acting)) if k == 0 or acting[k] != acting[k - 1] + 1]
+    per_start = -(-AFTER_HOLD_FRAMES // len(starts))
+    after = np.array([k for p in starts for k in range(p, min(p + per_start, len(frames))) if not labels[k]], int)
+    after = np.setdiff1d(after, boundary)[:AFTER_HOLD_FRAMES]
+    rest = np.setdiff1d(zeros, np.union1d(boundary, after))
+    take = min(len(rest), RESTAB_FRAMES - len(ones) - len(boundary) - len(after))
     spread = rest[np.round(np.linspace(0, len(rest) - 1, take)).astype(int)] if take else rest[:0]
-    for k in np.union1d(np.union1d(ones, boundary), spread):
+    for k in np.union1d(np.union1d(ones, boundary), np.union1d(after, spread)):
         obs = frames[k][1]
         tape.add_step({c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k))
     tape.end_episode(seed)
