@@ -69,8 +69,10 @@ def test_next_cut_line_is_a_nominal_piece_on_unless_the_hold_would_not_fit():
     task._frontier = 3  # a first piece of 2 cm
     assert task.next_cut_arc() == pytest.approx(0.02 + task.spec.piece_m)
     task._frontier = 8  # 4.5 cm cut off: a 2 cm piece would put the hold 1 mm from the far end
-    room = task.spec.length_m - 0.006 - 0.014
-    assert task.next_cut_arc() == pytest.approx(room) and task.next_cut_arc() - 0.045 >= 0.01
+    room = task.spec.length_m - 0.011 - 0.014  # the hold's pads (11 mm half-wide) wholly on the vegetable
+    assert task.next_cut_arc() == pytest.approx(room) and task.next_cut_arc() - 0.045 >= 0.01 - 1e-9
+    task._frontier = 7  # the nominal 2 + 2 cm: the third piece is 1.5 cm, so the third hold's pads fit
+    assert task.next_cut_arc() == pytest.approx(0.055)
 
 
 @pytest.mark.slow

@@ -37,7 +37,10 @@ BLADE_HALF_M = 0.04  # half length of the blade along world y
 HOLD_OFFSET_M = 0.014  # oracle hold: this far from the next cut line, on the side that remains (pads clear it)
 POOR_FROM_END_M = 0.008  # the poor hold: the far end
 REGION_M = (0.0125, 0.026)  # valid hold centres, distance from the next cut line on the remaining side
-END_HOLD_M = 0.006  # the oracle's hold centre at least this far from the far end (pads on the flesh, not past it)
+# The oracle's hold centre at least this far from the far end: the pads (11 mm half-wide along the vegetable) wholly
+# on the flesh. At 6 mm they hung 5 mm past the jalapeño's end at its third hold, and f^k's point 2.5 mm further out
+# pushed the end away as the pads closed (11 of 20 BUDS trials with the oracle π^a); the third piece is now 1.5 cm.
+END_HOLD_M = 0.011
 BLADE_CLEAR_M = 0.05  # blade lifted this far above the vegetable: safe to restabilize
 CUT_LINE_HALF_M = 0.001  # a cut shows as a dark line this wide either side of its gap (see CutVegetable.xml)
 CUT_LINE_RGB = (0.05, 0.06, 0.03)
