@@ -115,9 +115,21 @@ def test_the_knife_waits_out_of_view_while_the_stabilizer_restabilizes_then_come
     arm = task.actor_arm
     changes: list[tuple[str, np.ndarray, np.ndarray]] = []  # (phase, knife TCP, TCP target) before its first step
     targets = robot.roles.arms.target_pose
-    robot.roles.phase_listeners.append(
-        lambda phase: changes.append((phase, env.tcp_pose(arm)[0].copy(), targets(arm)[0].copy()))
-    )
+    seen_in_front: list[float] = []  # per hold: how far in front of the vegetable the overhead camera's depth is
+
+    def listen(phase):
+        changes.append((phase, env.tcp_pose(arm)[0].copy(), targets(arm)[0].copy()))
+        if phase == "stabilize":  # what f^k sees: nothing between the overhead camera and the remaining vegetable
+            cam = env.camera(task.keypoint_camera)
+            pts = np.stack(
+                [task.point_at_arc(env, a) for a in np.arange(task.next_cut_arc(), task.spec.length_m, 0.005)]
+            )
+            px = np.round(cam.project(pts)[0]).astype(int)
+            _, depth = env.render_camera(task.keypoint_camera, depth=True)
+            dist = (np.c_[pts, np.ones(len(pts))] @ np.linalg.inv(cam.T_world_cam).T)[:, 2]
+            seen_in_front.append(float(np.max(dist - depth[px[:, 1], px[:, 0]])))
+
+    robot.roles.phase_listeners.append(listen)
     expert = task.make_actor_expert(np.random.default_rng(0))
     result = run_scripted_episode(env, "oracle", expert, robot=robot)
     assert result.progress >= 0.95 and result.restabilizations == 2
@@ -131,10 +143,7 @@ def test_the_knife_waits_out_of_view_while_the_stabilizer_restabilizes_then_come
     for k in leaves:
         back = next(j for j in range(k + 2, len(phases)) if phases[j] == "act")  # after stepping aside and back
         assert np.linalg.norm(changes[back][1] - changes[k][2]) < 0.003  # the pose it was commanded to
-    # The knife's wrist is out of the keypoint camera's view of the vegetable: it projects beyond its far end.
-    px_knife = env.camera(task.keypoint_camera).project(aside[None])[0][0]
-    px_end = env.camera(task.keypoint_camera).project(task.point_at_arc(env, 0.0)[None])[0][0]
-    assert px_knife[0] - px_end[0] > 40  # pixels at the policy width, to the right of the vegetable's cut end
+    assert len(seen_in_front) == 3 and max(seen_in_front) < 0.005, seen_in_front  # no arm over the vegetable
     env.close()
 
 

@@ -375,9 +375,7 @@ class URBimanualRobot(AnsweredByMonitor):
         arm = {"actor": self.actor, "stabilizer": self.stab}[role]
         if self.arms[arm].gripper_closed:
             return MotionResult(True, 0, f"{role} holds something; not moved")
-        start = self.steps
-        ok = self._move_to({arm: self._home(arm)})
-        return MotionResult(ok, self.steps - start, "" if ok else "did not reach the home pose")
+        return self._motion({arm: self._home(arm)}, "did not reach the home pose")
 
     def actor_aside(self) -> MotionResult:
         """Actor: to ``config.actor_aside`` (orientation kept) in checked steps; nothing without one."""
