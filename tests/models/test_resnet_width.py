@@ -21,3 +21,49 @@ def test_width_multiplier_thins_every_stage_and_keeps_the_layout(tmp_path):
         thin.load_pretrained(path)
     with pytest.raises(ValueError, match="width"):
         ResNet(18, width=1.5)
+
+
+def test_fewer_stages_keep_the_first_layers_and_a_larger_map(tmp_path):
+    full, short = ResNet(18), ResNet(18, stages=2)
+    x = torch.rand(2, 3, 48, 64)
+    assert short.out_channels == 128 and not hasattr(short, "layer3") and not hasattr(short, "layer4")
+    assert short.trunk(x).shape == (2, 128, 6, 8)  # layer2's 1/8 map instead of layer4's 2x2
+    # torchvision's weights load into the layers that remain; the dropped stages' keys are not an error
+    path = tmp_path / "resnet18.safetensors"
+    from safetensors.torch import save_file
+
+    save_file({k: v.contiguous() for k, v in full.state_dict().items()}, str(path))
+    short.load_pretrained(path)
+    assert torch.equal(short.layer2[1].conv2.weight, full.layer2[1].conv2.weight)
+    with pytest.raises(ValueError, match="stages"):
+        ResNet(18, stages=5)
+
+
+def test_policy_encoder_stages_reach_the_model_and_are_checked():
+    from buds.errors import ConfigError
+    from buds.models.bc_rnn import BCRNN, BCRNNConfig
+    from buds.training.config import preset_config
+
+    model = BCRNN(
+        BCRNNConfig(cameras=("wrist",), image_size=(64, 48), encoder_width=0.25, encoder_stages=2, head="deterministic")
+    )
+    assert model.encoders["wrist"].pool.nets.in_channels == 32  # layer2 at width 0.25
+    out, _ = model({"wrist": torch.rand(1, 2, 3, 48, 64) * 255}, torch.zeros(1, 2, 3))
+    assert out.shape == (1, 2, 3)
+    with pytest.raises(ConfigError, match="encoder_stages"):
+        preset_config("acting", "quick", data="x.hdf5", out="o", encoder_stages=0)
+
+
+def test_a_thinner_heatmap_net_scales_backbone_and_decoder_and_keeps_the_output():
+    from buds.errors import ConfigError
+    from buds.models.heatmap import HeatmapConfig, KeypointHeatmapNet
+
+    full = KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(128, 96)))
+    thin = KeypointHeatmapNet(HeatmapConfig(depth=18, image_size=(128, 96), width=0.5))
+    assert thin.backbone.widths == (32, 64, 128, 256)
+    assert [b.conv[0].out_channels for b in thin.up] == [128, 64, 32, 16]
+    assert list(full.state_dict()) == list(thin.state_dict())  # the same layout, thinner tensors
+    assert sum(p.numel() for p in thin.parameters()) < sum(p.numel() for p in full.parameters()) / 3
+    assert thin(torch.rand(2, 3, 96, 128) * 255).shape == (2, 96, 128)
+    with pytest.raises(ConfigError, match="width"):
+        HeatmapConfig(width=0.0)

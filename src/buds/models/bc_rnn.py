@@ -39,6 +39,7 @@ class BCRNNConfig:
     feature_dim: int = 64
     num_kp: int = 32
     encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (1 = torchvision's layout)
+    encoder_stages: int = 4  # ResNet-18 stages the camera encoders keep (4 = the whole trunk, robomimic's)
     rnn_hidden: int = 1000
     rnn_layers: int = 2
     seq_len: int = 20
@@ -70,6 +71,7 @@ class BCRNNConfig:
             "rnn_layers",
             "seq_len",
             "num_modes",
+            "encoder_stages",
         ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < (0 if name == "proprio_dim" else 1):
@@ -85,7 +87,9 @@ class BCRNN(PolicyNormalization):
         super().__init__()
         self.config = config
         c = config
-        self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width) for cam in c.cameras})
+        self.encoders = nn.ModuleDict(
+            {cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width, c.encoder_stages) for cam in c.cameras}
+        )
         fine_dim = sum(b - a for a, b, _ in c.fine_inputs)
         self.rnn = nn.LSTM(
             c.feature_dim * len(c.cameras) + c.proprio_dim + fine_dim, c.rnn_hidden, c.rnn_layers, batch_first=True

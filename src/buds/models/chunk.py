@@ -32,12 +32,22 @@ class ChunkConfig:
     feature_dim: int = 64
     num_kp: int = 32
     encoder_width: float = 1.0
+    encoder_stages: int = 4
     chunk_size: int = 10
     hidden: int = 512
     layers: int = 2
 
     def __post_init__(self):
-        for name in ("proprio_dim", "action_dim", "feature_dim", "num_kp", "chunk_size", "hidden", "layers"):
+        for name in (
+            "proprio_dim",
+            "action_dim",
+            "feature_dim",
+            "num_kp",
+            "chunk_size",
+            "hidden",
+            "layers",
+            "encoder_stages",
+        ):
             value = getattr(self, name)
             low = 0 if name == "proprio_dim" else 1
             if not isinstance(value, int) or value < low:
@@ -56,7 +66,9 @@ class ChunkNet(PolicyNormalization):
     def __init__(self, config: ChunkConfig):
         super().__init__()
         self.config = c = config
-        self.encoders = nn.ModuleDict({cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width) for cam in c.cameras})
+        self.encoders = nn.ModuleDict(
+            {cam: VisualCore(c.feature_dim, c.num_kp, c.encoder_width, c.encoder_stages) for cam in c.cameras}
+        )
         width = c.feature_dim * len(c.cameras) + c.proprio_dim
         layers: list[nn.Module] = []
         for _ in range(c.layers):

@@ -35,6 +35,7 @@ class HeatmapConfig:
     image_size: tuple[int, int] = (640, 480)
     decoder_channels: tuple[int, int, int, int] = (256, 128, 64, 32)
     sigma: float = 0.0  # target Gaussian sigma (px of the model input); 0: the paper's 8 px at 640 px width
+    width: float = 1.0  # width multiplier of the ResNet and the decoder (1: torchvision's layout, the paper's)
 
     def __post_init__(self):
         if self.depth not in (18, 34):
@@ -43,6 +44,8 @@ class HeatmapConfig:
             raise ConfigError(f"HeatmapConfig.image_size={self.image_size}; need (W, H) with both >= 32")
         if self.sigma < 0:
             raise ConfigError(f"HeatmapConfig.sigma={self.sigma}; need >= 0 (0: the paper's rule)")
+        if not 0.0 < self.width <= 1.0:
+            raise ConfigError(f"HeatmapConfig.width={self.width}; allowed: (0, 1]")
 
     @property
     def sigma_px(self) -> float:
@@ -75,15 +78,16 @@ class KeypointHeatmapNet(nn.Module):
         super().__init__()
         self.config = config
         self.normalize = ImageNormalize()
-        self.backbone = ResNet(config.depth)
+        self.backbone = ResNet(config.depth, width=config.width)
         del self.backbone.fc  # unused; keeps the state dict free of dead weights
-        c = config.decoder_channels
+        c = tuple(max(8, round(ch * config.width)) for ch in config.decoder_channels)
+        w = self.backbone.widths  # the stem and layer1 share widths[0]
         self.up = nn.ModuleList(
             [
-                UpBlock(512, 256, c[0]),
-                UpBlock(c[0], 128, c[1]),
-                UpBlock(c[1], 64, c[2]),
-                UpBlock(c[2], 64, c[3]),
+                UpBlock(w[3], w[2], c[0]),
+                UpBlock(c[0], w[1], c[1]),
+                UpBlock(c[1], w[0], c[2]),
+                UpBlock(c[2], w[0], c[3]),
             ]
         )
         self.head = nn.Sequential(nn.Conv2d(c[3], c[3], 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(c[3], 1, 1))

@@ -44,13 +44,16 @@ class ResNet(nn.Module):
     layer3 (/16), layer4 (B,512,H/32,W/32)]``.
     """
 
-    def __init__(self, depth: int = 18, num_classes: int = 1000, width: float = 1.0):
+    def __init__(self, depth: int = 18, num_classes: int = 1000, width: float = 1.0, stages: int = 4):
         super().__init__()
         if depth not in BLOCKS:
             raise ValueError(f"ResNet depth must be one of {sorted(BLOCKS)}, got {depth}")
         if not 0.0 < width <= 1.0:
             raise ValueError(f"ResNet width multiplier must be in (0, 1], got {width}")
-        self.depth, self.width = depth, width
+        if stages not in (1, 2, 3, 4):
+            raise ValueError(f"ResNet stages must be 1 to 4 (layer1 .. layer4 kept), got {stages}")
+        # stages < 4 builds only layer1 .. layer<stages>: a shallower trunk with a larger output map (a CPU preset).
+        self.depth, self.width, self.stages = depth, width, stages
         # width < 1 thins every stage (a CPU preset); width 1 is torchvision's layout, ImageNet weights load.
         self.widths = tuple(max(8, int(round(w * width))) for w in WIDTHS)
         self.conv1 = nn.Conv2d(3, self.widths[0], 7, 2, 3, bias=False)
@@ -58,20 +61,20 @@ class ResNet(nn.Module):
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(3, 2, 1)
         in_ch = self.widths[0]
-        for i, (n_blocks, width) in enumerate(zip(BLOCKS[depth], self.widths, strict=True)):
+        for i, (n_blocks, width) in enumerate(zip(BLOCKS[depth][:stages], self.widths[:stages], strict=True)):
             stride = 1 if i == 0 else 2
             blocks = [BasicBlock(in_ch, width, stride)] + [BasicBlock(width, width) for _ in range(n_blocks - 1)]
             setattr(self, f"layer{i + 1}", nn.Sequential(*blocks))
             in_ch = width
         self.avgpool = nn.AdaptiveAvgPool2d(1)
-        self.fc = nn.Linear(self.widths[-1], num_classes)
+        self.fc = nn.Linear(self.out_channels, num_classes)
         for m in self.modules():  # torchvision's initialisation
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
     @property
     def out_channels(self) -> int:
-        return self.widths[-1]
+        return self.widths[self.stages - 1]
 
     def features(self, x: torch.Tensor) -> list[torch.Tensor]:
         stem = self.relu(self.bn1(self.conv1(x)))
@@ -82,8 +85,12 @@ class ResNet(nn.Module):
         return [stem, l1, l2, l3, l4]
 
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
-        """The convolutional trunk (no pooling, no fc): (B, 3, H, W) -> (B, 512, ceil(H/32), ceil(W/32))."""
-        return self.features(x)[-1]
+        """The convolutional trunk (no pooling, no fc): (B, 3, H, W) -> (B, 512, ceil(H/32), ceil(W/32)) with all four
+        stages (``stages=3``: (B, 256, H/16, W/16), and so on)."""
+        y = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+        for i in range(1, self.stages + 1):
+            y = getattr(self, f"layer{i}")(y)
+        return y
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(torch.flatten(self.avgpool(self.trunk(x)), 1))
@@ -104,7 +111,8 @@ class ResNet(nn.Module):
         own = self.state_dict()
         skip = () if strict_fc else ("fc.weight", "fc.bias")
         missing = [k for k in own if k not in state and k not in skip]
-        unexpected = [k for k in state if k not in own]
+        dropped = tuple(f"layer{i}." for i in range(self.stages + 1, 5))  # the stages this trunk does not build
+        unexpected = [k for k in state if k not in own and not (dropped and k.startswith(dropped))]
         wrong = [
             f"{k}: file {tuple(state[k].shape)} vs model {tuple(own[k].shape)}"
             for k in own
@@ -117,7 +125,7 @@ class ResNet(nn.Module):
                 f"{len(unexpected)} unexpected keys {unexpected[:5]}, "
                 f"{len(wrong)} shape mismatches {wrong[:3]}"
             )
-        self.load_state_dict({k: v for k, v in state.items() if k not in skip}, strict=False)
+        self.load_state_dict({k: v for k, v in state.items() if k in own and k not in skip}, strict=False)
 
 
 def read_state_dict(path: str | os.PathLike) -> dict[str, torch.Tensor]:

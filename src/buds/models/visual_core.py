@@ -10,12 +10,15 @@ from buds.models.spatial_softmax import SpatialSoftmax
 
 
 class VisualCore(nn.Module):
-    """(B, 3, H, W) float in [0, 255] -> (B, feature_dim): ResNet-18 trunk, spatial softmax, linear."""
+    """(B, 3, H, W) float in [0, 255] -> (B, feature_dim): ResNet-18 trunk, spatial softmax, linear.
 
-    def __init__(self, feature_dim: int = 64, num_kp: int = 32, width: float = 1.0):
+    ``stages`` < 4 keeps only the first ResNet stages: the spatial softmax then reads a larger, finer map
+    (at 64x48 input: 8x6 with two stages, 2x2 with four)."""
+
+    def __init__(self, feature_dim: int = 64, num_kp: int = 32, width: float = 1.0, stages: int = 4):
         super().__init__()
         self.normalize = ImageNormalize()
-        self.backbone = ResNet(18, width=width)
+        self.backbone = ResNet(18, width=width, stages=stages)
         del self.backbone.fc
         self.pool = SpatialSoftmax(self.backbone.out_channels, num_kp)
         self.fc = nn.Linear(2 * num_kp, feature_dim)

@@ -40,6 +40,7 @@ def run(config: BCTrainConfig) -> TrainResult:
         head=config.head,
         num_modes=config.num_modes,
         encoder_width=config.encoder_width,
+        encoder_stages=config.encoder_stages,
         fine_inputs=data.fine_inputs(config.fine_proprio),
     )
     model = seeded_init(config.seed, lambda: BCRNN(arch))

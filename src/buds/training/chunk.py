@@ -115,6 +115,7 @@ def run(config: ChunkTrainConfig) -> TrainResult:
         action_dim=data.action_dim,
         image_size=tuple(config.image_size),
         encoder_width=config.encoder_width,
+        encoder_stages=config.encoder_stages,
         chunk_size=config.chunk_size,
         hidden=config.hidden,
         layers=config.layers,

@@ -93,6 +93,7 @@ class ImageTrainConfig(TrainConfig):
     image_size: tuple[int, int] = (128, 96)
     augment_factor: int = 10  # each epoch sees every image this many times, freshly augmented
     colour_augment: str = "paper"  # "strong": the paper's table plus hue, channel shuffle, grey, random convolutions
+    width: float = 1.0  # ResNet (and heatmap decoder) width multiplier; 1: the paper's networks
 
     def __post_init__(self):
         super().__post_init__()
@@ -104,6 +105,7 @@ class ImageTrainConfig(TrainConfig):
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
         check_range(name, "augment_factor", self.augment_factor, 0)
+        check_range(name, "width", self.width, 0.05, 1.0)
 
 
 @dataclass(frozen=True)
@@ -141,12 +143,10 @@ class RestabTrainConfig(ImageTrainConfig):
     kind: str = "restab"
     augment_factor: int = 2
     cameras: tuple[str, ...] = ()
-    width: float = 1.0  # ResNet width multiplier (quick preset: a thinner ResNet-18)
     consecutive: int = 3
 
     def __post_init__(self):
         super().__post_init__()
-        check_range(type(self).__name__, "width", self.width, 0.05, 1.0)
         check_range(type(self).__name__, "consecutive", self.consecutive, 1)
 
 
@@ -169,6 +169,7 @@ class PolicyTrainConfig(TrainConfig):
     proprio_keys: tuple[str, ...] = ()
     steps_per_epoch: int = 100
     encoder_width: float = 1.0  # ResNet-18 width multiplier of the camera encoders (quick: thinner)
+    encoder_stages: int = 4  # ResNet-18 stages the camera encoders keep (4: the whole trunk)
     image_shift_px: int = 0  # random shift of each training window's images by up to this many pixels (0: none)
     # Extra image inputs cut from a camera's stored image (buds.models.image.Crop): (name, camera, u0, v0, u1, v1).
     crops: tuple = ()
@@ -199,6 +200,7 @@ class PolicyTrainConfig(TrainConfig):
             raise ConfigError(f"{name}.image_size={self.image_size}; need (W, H) with both >= 32")
         check_range(name, "steps_per_epoch", self.steps_per_epoch, 0)
         check_range(name, "encoder_width", self.encoder_width, 0.05, 1.0)
+        check_range(name, "encoder_stages", self.encoder_stages, 1, 4)
         check_range(name, "image_shift_px", self.image_shift_px, 0, min(self.image_size) // 4)
         from buds.models.image import check_crops
 
