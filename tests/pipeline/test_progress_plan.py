@@ -118,3 +118,18 @@ def test_a_training_on_other_demos_is_estimated_between_the_20_and_40_demo_ones(
     assert estimates["train/marker_cap/acting_30"].seconds == pytest.approx((low + high) / 2)
     assert estimates["train/marker_cap/acting_5"].seconds < low
     assert estimates["eval/marker_cap/buds-5demo__train"] == estimates["eval/marker_cap/buds__train"]  # BUDS's loop
+
+
+def test_time_left_scales_by_the_finished_items_only_once_they_were_expected_to_take_a_minute(tmp_path):
+    config = ReproduceConfig(preset="tiny", out=tmp_path / "nothing", only_methods=("buds",), progress=False)
+    items = stage_items(config)
+    first, rest = items[0], items[1:]
+    estimates = {first.key: Estimate(1.0, "built-in"), **{i.key: Estimate(100.0, "built-in") for i in rest}}
+    progress = PipelineProgress(items, estimates, enabled=False)
+    progress.start(first)
+    progress.finish(first, wall_s=20.0)  # 20 times its 1 s estimate: too little to judge the rest by
+    assert progress.left_s() == pytest.approx(100.0 * len(rest))
+    second = rest[0]
+    progress.start(second)
+    progress.finish(second, wall_s=202.0)  # 222 s for 101 s expected: the rest is scaled by 2.2
+    assert progress.left_s() == pytest.approx(100.0 * (len(rest) - 1) * 222.0 / 101.0)

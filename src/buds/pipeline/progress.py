@@ -15,6 +15,11 @@ from typing import TextIO
 from buds.pipeline.estimate import Estimate
 from buds.pipeline.items import StageItem
 
+# The finished items' actual / expected time scales the time left only once they were expected to take this long:
+# a few-second item (a demo subset, 0.05 s expected per demo) that took 20 times its estimate said nothing about
+# the hour of training after it, and multiplied the time left by 5 (the cap).
+SCALE_AFTER_S = 60.0
+
 
 def clock_text(seconds: float) -> str:
     """``12:03`` (minutes:seconds), or ``1:02:03`` from an hour on."""
@@ -80,7 +85,8 @@ class PipelineProgress:
             if item.key in self.started:
                 seconds = max(0.0, seconds - (now - self.started[item.key]))
             left[item.stage] = left.get(item.stage, 0.0) + seconds / self.parallel.get(item.stage, 1)
-        ratio = self.actual_s / self.expected_s if self.expected_s > 0 and self.actual_s > 0 else 1.0
+        measured = self.expected_s >= SCALE_AFTER_S and self.actual_s > 0
+        ratio = self.actual_s / self.expected_s if measured else 1.0
         return sum(left.values()) * min(5.0, max(0.2, ratio))
 
     def start(self, item: StageItem) -> None:
