@@ -39,18 +39,19 @@ COLLECT_S_PER_ITEM = {
     "subset": 0.05,
 }
 # Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
-# ``--train-threads``) of the third pass's Marker Cap models and the Cut Vegetable π^a; keypoint doubled for
-# its 16 epochs since; acting_40, bc_stabilizer and monolithic scaled from older 2-thread times by the acting
-# model's ratio (not re-measured). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
+# ``--train-threads``) of the third pass's Marker Cap models, keypoint doubled for its 16 epochs since; acting
+# and acting_40 from the thirteenth pass's Marker Cap run (two encoder stages); bc_stabilizer and monolithic
+# scaled from older 2-thread times by the acting model's ratio (not re-measured). π^a on another number of demos
+# (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
         "keypoint": 700.0,
         "grasp": 337.0,
         "restab": 615.0,
-        "acting": 727.0,
-        "acting_40": 885.0,
-        "bc_stabilizer": 243.0,
-        "monolithic": 537.0,
+        "acting": 418.0,
+        "acting_40": 431.0,
+        "bc_stabilizer": 140.0,
+        "monolithic": 309.0,
     },
     "tiny": {  # one thread, one after another, on the shared cores (benchmarks/bench_train_jobs.py)
         "keypoint": 4.0,
