@@ -261,7 +261,7 @@ POLICY_PRESETS: dict[str, dict] = {
         grad_clip=1.0,
         encoder_width=0.25,
         # Two of ResNet-18's four stages: a 64x48 image ends on an 8x6 map, not 2x2. Marker Cap's π^a trained in
-        # 0.57 of the CPU time (380 s against 674 s); BUDS 73.3 +- 34 against 40.0 +- 33, 20 trials, one training
+        # 0.62 of the CPU time (418 s against 674 s); BUDS 73.3 +- 34 against 40.0 +- 33, 20 trials, one training
         # seed each (docs/learning.md, thirteenth pass).
         encoder_stages=2,
         # Marker Cap, π^a with oracle f^r, 10 trials: 13.3 % without, 36.7 % with the shift and the demos' off-axis
