@@ -77,20 +77,18 @@ class ResNet(nn.Module):
         return self.widths[self.stages - 1]
 
     def features(self, x: torch.Tensor) -> list[torch.Tensor]:
-        stem = self.relu(self.bn1(self.conv1(x)))
-        l1 = self.layer1(self.maxpool(stem))
-        l2 = self.layer2(l1)
-        l3 = self.layer3(l2)
-        l4 = self.layer4(l3)
-        return [stem, l1, l2, l3, l4]
+        """``[stem, layer1, ..., layer<stages>]``: the stem's output and each built stage's."""
+        out = [self.relu(self.bn1(self.conv1(x)))]
+        y = self.maxpool(out[0])
+        for i in range(1, self.stages + 1):
+            y = getattr(self, f"layer{i}")(y)
+            out.append(y)
+        return out
 
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
         """The convolutional trunk (no pooling, no fc): (B, 3, H, W) -> (B, 512, ceil(H/32), ceil(W/32)) with all four
         stages (``stages=3``: (B, 256, H/16, W/16), and so on)."""
-        y = self.maxpool(self.relu(self.bn1(self.conv1(x))))
-        for i in range(1, self.stages + 1):
-            y = getattr(self, f"layer{i}")(y)
-        return y
+        return self.features(x)[-1]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(torch.flatten(self.avgpool(self.trunk(x)), 1))
