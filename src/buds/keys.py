@@ -9,6 +9,7 @@ TCP_OFFSET = (
 )
 
 CAMERAS = ("overhead", "side", "wrist")
+STATIC_CAMERAS = ("overhead", "side")  # mounted on the world: one calibration holds for a whole rollout
 ARMS = ("left", "right")
 
 

@@ -66,6 +66,9 @@ class TaskSpec:
         acting_crops: extra image inputs of the quick preset's acting policy π^a (``PolicyTrainConfig.crops``,
             :data:`buds.models.image.Crop`): parts of a policy camera's stored image, seen at that image's full
             resolution instead of the policy's 64×48 (``()``: none). The paper preset takes none.
+        restab_point_crops: extra inputs of the quick preset's restabilizing classifier f^r
+            (``RestabTrainConfig.point_crops``, :data:`buds.models.image.PointCrop`): windows of a static policy
+            camera's image centred on the stabilizer's TCP (``()``: none). The paper preset takes none.
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
@@ -87,6 +90,7 @@ class TaskSpec:
     keypoint_colour_augment: ClassVar[str] = ""
     keypoint_lr_schedule: ClassVar[str] = ""
     acting_crops: ClassVar[tuple] = ()
+    restab_point_crops: ClassVar[tuple] = ()
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"
     actor_arm: ClassVar[str] = "right"

@@ -69,6 +69,19 @@ def test_restab_rollout_has_delayed_positives_boundary_and_spread_negatives(tmp_
     assert np.all(labels[before] == 0) and np.all(np.diff(steps[before]) == 1)  # the frames just before, all 0
     assert steps[0] < 5  # spread 0s: the first frames of the first hold
     assert (labels[ones[-1] + 1 :] == 0).sum() > 10  # and the segments after it (the last one included)
+    # Each frame's arm poses, and the calibration of the static cameras as the environment renders them, for f^r's
+    # crops around the stabilizer's TCP.
+    from buds.sim.env import BudsEnv
+
+    assert rs.ee_pose.shape == (100, 14) and rs.stabilizer_arm == "left"
+    env = BudsEnv(TASK)
+    env.reset(seed=0)
+    for camera in ("overhead", "side"):
+        stored, rendered = rs.calibration[camera], env.camera(camera).to_dict()
+        assert (stored["width"], stored["height"]) == (rendered["width"], rendered["height"])
+        np.testing.assert_allclose(stored["T_world_cam"], rendered["T_world_cam"], atol=1e-9)
+        np.testing.assert_allclose(stored["K"], rendered["K"])
+    env.close()
 
 
 def test_restab_rollout_keeps_the_first_frames_after_each_hold_as_negatives():

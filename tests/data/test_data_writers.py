@@ -140,6 +140,24 @@ def test_restab_set_round_trip(tmp_path):
         w.add_step({"overhead": rs.images["overhead"][0], "side": rs.images["side"][0]}, 2)
 
 
+def test_restab_set_keeps_the_stabilizer_pose_and_the_calibration(tmp_path):
+    path = write_restab_set(tmp_path / "rs.hdf5", episodes=2, steps=3, size=(32, 24), pose=True)
+    rs = read_restab_set(path)
+    assert rs.ee_pose.shape == (6, 14) and rs.stabilizer_arm == "left" and rs.calibration["side"]["width"] == 32
+    assert validate(path) == []
+    assert read_restab_set(write_restab_set(tmp_path / "old.hdf5", episodes=1, steps=2)).ee_pose is None
+    images = {"overhead": rs.images["overhead"][0], "side": rs.images["side"][0]}
+    with RestabSetWriter(path, ("overhead", "side")) as w:
+        with pytest.raises(DatasetError, match="14 finite"):
+            w.add_step(images, 0, ee_pose=np.full(14, np.nan))
+        w.add_step(images, 0, ee_pose=np.zeros(14))
+        with pytest.raises(DatasetError, match="every step of a rollout or on none"):
+            w.add_step(images, 0)
+    with h5py.File(path, "a") as f:
+        f["data/episode_0/ee_pose"][0, 0] = np.nan
+    assert [p.location for p in validate(path)] == ["data/episode_0/ee_pose"]
+
+
 def test_synthetic_episode_file_validates(tmp_path):
     path = write_episodes(tmp_path / "ep.hdf5", episodes=3, steps=4, size=(32, 24), action_dim=14)
     assert validate(path) == []

@@ -30,7 +30,7 @@ def files(tmp_path_factory):
 
 
 def _config(kind, files, out, **kw):
-    data = files.get(kind, files["keypoint"] if kind == "grasp" else files["acting"])
+    data = files[kind] if kind in files else files["keypoint"] if kind == "grasp" else files["acting"]
     extra = TINY_BC if kind in ("acting", "bc-stabilizer", "monolithic") else dict(image_size=SIZE, augment_factor=1)
     kw = {"epochs": 1, "progress": False, "valid_fraction": 0.25, **extra, **kw}
     return preset_config(kind, "quick", data=str(data), out=str(out), **kw)
@@ -498,3 +498,52 @@ def test_cli_fine_proprio_reaches_the_policy_config_and_bad_values_are_usage_err
     kp = ["train", "keypoint", "--data", str(files["keypoint"]), "--out", str(tmp_path / "k"), "--no-progress"]
     assert main([*kp, "--fine-proprio", "tcp_offset:0.005"]) == 2  # not a policy: a clear error, nothing trained
     assert "--fine-proprio is for the policies" in capsys.readouterr().err and len(seen) == 2
+
+
+def test_restab_with_a_point_crop_trains_reloads_and_reads_the_pose_at_run_time(tmp_path):
+    from buds.errors import DatasetError
+    from buds.policy.learned import load_restab
+
+    with_pose = write_restab_set(tmp_path / "pose.hdf5", episodes=4, steps=4, size=SIZE, pose=True)
+    crop = (("side", 0.5, 0.5),)
+    result = run(_config("restab", {"restab": with_pose}, tmp_path / "fr", point_crops=crop))
+    model, _ = load_model(tmp_path / "fr")
+    assert model.config.inputs == ("overhead", "side", "side_at_stabilizer")
+    assert dict(model.config.calibration)["side"]["width"] == SIZE[0]
+    restab = load_restab(tmp_path / "fr")
+    obs = {"overhead_rgb": np.zeros((48, 64, 3), np.uint8), "side_rgb": np.zeros((48, 64, 3), np.uint8)}
+    obs["ee_pose"] = np.array([0.1, 0, 1.0] + [0] * 11, np.float32)
+    assert restab.probability(obs) == pytest.approx(result.model.predict(obs_images(obs), obs["ee_pose"]), abs=1e-6)
+    without = write_restab_set(tmp_path / "old.hdf5", episodes=4, steps=4, size=SIZE)  # a set from before
+    with pytest.raises(DatasetError, match="collect it again"):
+        run(_config("restab", {"restab": without}, tmp_path / "fr2", point_crops=crop))
+
+
+def obs_images(obs):
+    return {c: obs[f"{c}_rgb"] for c in ("overhead", "side")}
+
+
+def test_cli_point_crop_and_the_tasks_crop_reach_the_restab_config(files, tmp_path, monkeypatch, capsys):
+    import h5py
+
+    import buds.training
+    from buds.sim.tasks.cut_vegetable import CutVegetable
+
+    seen = []
+    monkeypatch.setattr(buds.training, "run", lambda config: seen.append(config) or type("R", (), {"metrics": {}})())
+    monkeypatch.setattr(CutVegetable, "restab_point_crops", (("side", 0.3, 0.3),))
+    data = write_restab_set(tmp_path / "rs.hdf5", episodes=2, steps=2, size=SIZE, pose=True)
+    with h5py.File(data, "a") as f:
+        f["data"].attrs["env_args"] = json.dumps({"env_name": "buds/cut_vegetable", "task": "cut_vegetable"})
+    base = ["train", "restab", "--data", str(data), "--out", str(tmp_path / "r"), "--no-progress"]
+    assert main(base) == 0 and seen[-1].point_crops == (("side", 0.3, 0.3),)  # the task's
+    assert "cut_vegetable sets point_crops=" in capsys.readouterr().out
+    assert main([*base, "--point-crop", "side:0.5:0.4"]) == 0 and seen[-1].point_crops == (("side", 0.5, 0.4),)
+    assert main([*base, "--point-crop", "none"]) == 0 and seen[-1].point_crops == ()
+    assert main([*base, "--preset", "paper"]) == 0 and seen[-1].point_crops == ()  # the paper's f^r reads none
+    for bad in ("side", "side:0:0.3", "side:0.3:1.5", ":0.3:0.3", "side:a:b"):
+        assert main([*base, "--point-crop", bad]) == 2
+        assert "CAMERA:W:H" in capsys.readouterr().err
+    acting = ["train", "acting", "--data", str(files["acting"]), "--out", str(tmp_path / "a"), "--no-progress"]
+    assert main([*acting, "--point-crop", "side:0.3:0.3"]) == 2
+    assert "--point-crop is for the restabilizing classifier" in capsys.readouterr().err and len(seen) == 4

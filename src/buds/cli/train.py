@@ -43,7 +43,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="for the BC-RNN policies: also feed tanh(value / SCALE) of these proprio keys, e.g. tcp_offset:0.005 "
         "(millimetres of a line-up that the z-score over a whole episode hides); default: none",
     )
+    parser.add_argument(
+        "--point-crop",
+        type=point_crops,
+        default=None,
+        metavar="CAMERA:W:H,...",
+        help="for restab: also read a window of W x H (fractions of the image) of a static camera's image centred "
+        "on the stabilizer's TCP, e.g. side:0.3:0.3; none: no window; default: the task's",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+
+
+def point_crops(text: str) -> tuple[tuple[str, float, float], ...]:
+    """``--point-crop``: ``CAMERA:W:H`` triples, comma-separated, each fraction in (0, 1]; ``none``: no crop."""
+    if text.strip().lower() == "none":
+        return ()
+    crops = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        fields = part.split(":")
+        try:
+            camera, w, h = fields[0], float(fields[1]), float(fields[2])
+        except (IndexError, ValueError):
+            camera, w, h = "", 0.0, 0.0
+        if len(fields) != 3 or not camera or not (0 < w <= 1 and 0 < h <= 1):
+            raise argparse.ArgumentTypeError(f"{part!r}: give CAMERA:W:H with W and H in (0, 1], e.g. side:0.3:0.3")
+        crops.append((camera, w, h))
+    if not crops:
+        raise argparse.ArgumentTypeError("give at least one CAMERA:W:H, e.g. side:0.3:0.3, or none")
+    return tuple(crops)
 
 
 def fine_proprio(text: str) -> tuple[tuple[str, float], ...]:
@@ -90,7 +117,11 @@ def main(args: argparse.Namespace) -> int:
         if args.kind not in POLICY_KINDS:
             raise ConfigError(f"--fine-proprio is for the policies ({', '.join(POLICY_KINDS)}), not {args.kind}")
         overrides["fine_proprio"] = args.fine_proprio
-    if args.kind in ("keypoint", "acting"):  # a flag given on the command line wins over the task's value
+    if args.point_crop is not None:
+        if args.kind != "restab":
+            raise ConfigError(f"--point-crop is for the restabilizing classifier (restab), not {args.kind}")
+        overrides["point_crops"] = args.point_crop
+    if args.kind in ("keypoint", "restab", "acting"):  # a flag given on the command line wins over the task's value
         overrides = (
             _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY, overrides) | overrides
         )
@@ -102,7 +133,7 @@ def main(args: argparse.Namespace) -> int:
 
 def _task_overrides(kind: str, data: str, preset: str, policy: str, given: dict) -> dict:
     """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``TaskSpec.acting_crops``), said aloud; those ``given`` on the command line are left
+    ``keypoint_lr_schedule``, ``restab_point_crops``, ``acting_crops``), said aloud; those ``given`` on the command line are left
     out."""
     from pathlib import Path
 

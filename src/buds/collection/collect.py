@@ -152,7 +152,14 @@ def _collect(config: CollectConfig, out: Path) -> dict:
     if config.kind in ("acting", "stabilizer", "bimanual"):
         writer = EpisodeWriter(out, plan.meta)
     elif config.kind == "restab":
-        writer = RestabSetWriter(out, cameras=plan.record_cameras, meta=plan.meta)
+        from buds.sim.env import static_calibration
+        from buds.sim.task import make_task
+
+        calibration = static_calibration(
+            config.task, config.width, config.height, variant=config.variant, start=config.start
+        )
+        arm = make_task(config.task).stabilizer_arm
+        writer = RestabSetWriter(out, plan.record_cameras, plan.meta, calibration=calibration, stabilizer_arm=arm)
     else:
         writer = KeypointSetWriter(out, meta=plan.meta)
     # Episodes are jobs (seed, episode index), run in this process, in worker processes or on Ray; this process

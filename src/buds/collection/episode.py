@@ -294,7 +294,9 @@ def _record_restab(tape: _Tape, steps, cameras, seed: int) -> None:
     spread = rest[np.round(np.linspace(0, len(rest) - 1, take)).astype(int)] if take else rest[:0]
     for k in np.union1d(np.union1d(ones, boundary), np.union1d(after, spread)):
         obs = frames[k][1]
-        tape.add_step({c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k))
+        tape.add_step(
+            {c: obs[keys.image_key(c)] for c in cameras}, int(labels[k]), step=int(k), ee_pose=obs[keys.EE_POSE]
+        )
     tape.end_episode(seed)
 
 

@@ -5,7 +5,10 @@ Layout::
     data/episode_N/<camera>_rgb   (T, H, W, 3) uint8, one dataset per camera
     data/episode_N/label          (T,) uint8 in {0, 1}
     data/episode_N/step           (T,) int64, step index within the rollout
+    data/episode_N/ee_pose        (T, 14) float32, both arms' TCP poses (optional: sets since the fourteenth pass)
     attrs of episode_N: episode (rollout index), num_samples
+    attrs of data: cameras (JSON list), calibration (JSON {camera: CameraInfo.to_dict()}, the static cameras),
+        stabilizer_arm
 """
 
 from __future__ import annotations
@@ -20,26 +23,43 @@ from buds import keys
 from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
 from buds.errors import DatasetError
 
+CALIBRATION, STABILIZER_ARM = "calibration", "stabilizer_arm"  # attributes of ``data``
+
 
 class RestabSetWriter:
     """Buffers one rollout's labelled images and appends it as ``data/episode_N`` on ``end_episode``."""
 
-    def __init__(self, path: str | os.PathLike, cameras: tuple[str, ...] | list[str], meta: dict | None = None):
-        """Args: path: HDF5 file (created or appended to); cameras: names whose images each step carries."""
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        cameras: tuple[str, ...] | list[str],
+        meta: dict | None = None,
+        calibration: dict[str, dict] | None = None,
+        stabilizer_arm: str | None = None,
+    ):
+        """Args: path: HDF5 file (created or appended to); cameras: names whose images each step carries;
+        calibration: ``CameraInfo.to_dict()`` of the static cameras; stabilizer_arm: the arm that holds."""
         self.path = os.fspath(path)
         self.cameras = tuple(cameras)
         if not os.path.exists(self.path):
             attrs = {keys.ENV_ARGS: dumps_meta(meta or {}), "cameras": dumps_meta(list(self.cameras))}
+            if calibration:
+                attrs[CALIBRATION] = dumps_meta(calibration)
+            if stabilizer_arm:
+                attrs[STABILIZER_ARM] = stabilizer_arm
             create_file(self.path, "restab", attrs)
         self._num_episodes = open_for_append(self.path, "restab", keys.EPISODE_PREFIX)
-        self._steps: list[tuple[dict[str, np.ndarray], int, int]] = []
+        self._steps: list[tuple[dict[str, np.ndarray], int, int, np.ndarray | None]] = []
 
     @property
     def num_episodes(self) -> int:
         return self._num_episodes
 
-    def add_step(self, images: dict[str, np.ndarray], label: int, step: int | None = None) -> None:
-        """Buffer one labelled step: ``images[camera]`` (H, W, 3) uint8 for every camera; ``label`` 0 or 1."""
+    def add_step(
+        self, images: dict[str, np.ndarray], label: int, step: int | None = None, ee_pose: np.ndarray | None = None
+    ) -> None:
+        """Buffer one labelled step: ``images[camera]`` (H, W, 3) uint8 for every camera; ``label`` 0 or 1;
+        ``ee_pose`` (14,), both arms' TCP poses, on every step of a rollout or on none."""
         missing = [c for c in self.cameras if c not in images]
         if missing:
             raise DatasetError(f"images lack cameras {missing}; expected {list(self.cameras)}")
@@ -49,8 +69,14 @@ class RestabSetWriter:
             im = images[cam]
             if im.ndim != 3 or im.shape[2] != 3 or im.dtype != np.uint8:
                 raise DatasetError(f"images[{cam!r}] must be uint8 (H, W, 3), got {im.dtype}{im.shape}")
+        if ee_pose is not None:
+            ee_pose = np.asarray(ee_pose, np.float32)
+            if ee_pose.shape != (14,) or not np.all(np.isfinite(ee_pose)):
+                raise DatasetError(f"ee_pose must be 14 finite floats, got {ee_pose.shape}")
+        if self._steps and (self._steps[0][3] is None) != (ee_pose is None):
+            raise DatasetError("give ee_pose on every step of a rollout or on none")
         step = len(self._steps) if step is None else int(step)
-        self._steps.append(({c: np.array(images[c]) for c in self.cameras}, int(label), step))
+        self._steps.append(({c: np.array(images[c]) for c in self.cameras}, int(label), step, ee_pose))
 
     def end_episode(self, episode: int | None = None) -> int:
         """Write the buffered rollout; ``episode`` is its rollout index (defaults to the file's count)."""
@@ -64,6 +90,8 @@ class RestabSetWriter:
                 group.create_dataset(keys.image_key(cam), data=np.stack([s[0][cam] for s in steps]))
             group.create_dataset(keys.LABEL, data=np.array([s[1] for s in steps], dtype=np.uint8))
             group.create_dataset(keys.STEP, data=np.array([s[2] for s in steps], dtype=np.int64))
+            if steps[0][3] is not None:
+                group.create_dataset(keys.EE_POSE, data=np.stack([s[3] for s in steps]))
             group.attrs[keys.EPISODE] = index if episode is None else int(episode)
             group.attrs[keys.NUM_SAMPLES] = len(steps)
             return len(steps)
@@ -92,6 +120,9 @@ class RestabSet:
     labels: np.ndarray  # (N,) uint8
     episodes: np.ndarray  # (N,) int
     steps: np.ndarray  # (N,) int
+    ee_pose: np.ndarray | None = None  # (N, 14) float32 where every rollout recorded it
+    calibration: dict | None = None  # camera -> CameraInfo.to_dict(), the static cameras
+    stabilizer_arm: str | None = None
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -116,7 +147,7 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
         if not names:
             raise DatasetError(f"{path}: restab set has no episodes")
         images: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
-        labels, episodes, steps = [], [], []
+        labels, episodes, steps, poses = [], [], [], []
         for name in names:
             g = data[name]
             for cam in cameras:
@@ -125,10 +156,14 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
                 images[cam].append(read_array(path, g, keys.image_key(cam)))
             labels.append(read_array(path, g, keys.LABEL))
             steps.append(read_array(path, g, keys.STEP))
+            poses.append(read_array(path, g, keys.EE_POSE) if keys.EE_POSE in g else None)
             episodes.append(np.full(len(labels[-1]), int(g.attrs.get(keys.EPISODE, len(episodes)))))
         return RestabSet(
             images={c: np.concatenate(v) for c, v in images.items()},
             labels=np.concatenate(labels),
             episodes=np.concatenate(episodes),
             steps=np.concatenate(steps),
+            ee_pose=None if any(p is None for p in poses) else np.concatenate(poses).astype(np.float32),
+            calibration=json.loads(data.attrs[CALIBRATION]) if CALIBRATION in data.attrs else None,
+            stabilizer_arm=data.attrs.get(STABILIZER_ARM),
         )

@@ -67,18 +67,38 @@ def write_keypoint_set(
     return path
 
 
-def write_restab_set(path: str | os.PathLike, episodes: int = 6, steps: int = 10, size=(64, 48), seed: int = 0):
-    """Rollouts of a disk moving left to right; label 1 once it passes the middle. Cameras overhead, side."""
+SIDE_DEPTH_M = 1.0  # the synthetic side camera looks along world +z from the origin, this far from the points
+
+
+def synthetic_side_camera(size=(64, 48)) -> dict:
+    """``CameraInfo.to_dict()`` of :func:`write_restab_set`'s side camera: at the origin, looking along world +z,
+    a focal length of the image width."""
+    w, h = size
+    return {"K": [[w, 0, w / 2], [0, w, h / 2], [0, 0, 1]], "T_world_cam": np.eye(4).tolist(), "width": w, "height": h}
+
+
+def write_restab_set(
+    path: str | os.PathLike, episodes: int = 6, steps: int = 10, size=(64, 48), seed: int = 0, pose: bool = False
+):
+    """Rollouts of a disk moving left to right; label 1 once it passes the middle. Cameras overhead, side.
+
+    ``pose``: also record an ``ee_pose`` whose left (stabilizer) TCP is the side disk's centre as
+    :func:`synthetic_side_camera` sees it, and that calibration."""
     rng = np.random.default_rng(seed)
     w, h = size
-    with RestabSetWriter(path, ("overhead", "side")) as writer:
+    extra = {"calibration": {"side": synthetic_side_camera(size)}, "stabilizer_arm": "left"} if pose else {}
+    with RestabSetWriter(path, ("overhead", "side"), **extra) as writer:
         for e in range(episodes):
             v = rng.uniform(0.3 * h, 0.7 * h)
             for t in range(steps):
                 u = (0.1 + 0.8 * t / max(steps - 1, 1)) * w
                 top, _ = disk_image(rng, size, [(u, v)], [(220, 30, 30)], w / 8)
                 side, _ = disk_image(rng, size, [(w - u, h / 2)], [(30, 30, 220)], w / 8)
-                writer.add_step({"overhead": top, "side": side}, int(u > w / 2), step=t)
+                ee_pose = None
+                if pose:
+                    ee_pose = np.zeros(14, np.float32)
+                    ee_pose[:3] = [(w - u - w / 2) / w * SIDE_DEPTH_M, 0.0, SIDE_DEPTH_M]
+                writer.add_step({"overhead": top, "side": side}, int(u > w / 2), step=t, ee_pose=ee_pose)
             writer.end_episode(e)
     return path
 

@@ -265,3 +265,7 @@ class _Checker:
             step = self.dataset(g, keys.STEP, where)
             if step is not None and n is not None and len(step) != n:
                 self.add(f"{where}/{keys.STEP}", f"length {len(step)} but {n} labels")
+            if keys.EE_POSE in g:
+                pose = self.dataset(g, keys.EE_POSE, where)
+                if pose is not None and (pose.shape != (n, 14) or not np.isfinite(pose).all()):
+                    self.add(f"{where}/{keys.EE_POSE}", f"shape {pose.shape} or non-finite; need ({n}, 14) finite")

@@ -59,6 +59,17 @@ class CameraInfo:
             "height": self.height,
         }
 
+    @classmethod
+    def from_dict(cls, name: str, d: dict) -> CameraInfo:
+        """The camera of :meth:`to_dict`'s output."""
+        return cls(
+            name=name,
+            K=np.asarray(d["K"], float).reshape(3, 3),
+            T_world_cam=np.asarray(d["T_world_cam"], float).reshape(4, 4),
+            width=int(d["width"]),
+            height=int(d["height"]),
+        )
+
     def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (N, 2) and camera-frame depths (N,) of world points (N, 3)."""
         pts = np.atleast_2d(points_world)

@@ -1,4 +1,8 @@
-"""Restabilizing classifier f^r: camera images -> one logit, "a new stabilizing point is needed"."""
+"""Restabilizing classifier f^r: camera images -> one logit, "a new stabilizing point is needed".
+
+Its inputs are the cameras' images and, optionally, windows of static cameras' images centred on the stabilizer's
+TCP (:data:`buds.models.image.PointCrop`), located through the camera's calibration, which the config stores.
+"""
 
 from __future__ import annotations
 
@@ -8,21 +12,41 @@ import numpy as np
 import torch
 from torch import nn
 
+from buds import keys
 from buds.errors import ConfigError
-from buds.models.image import to_tensor
+from buds.geometry.camera import CameraInfo
+from buds.models.image import check_point_crops, crop_around, point_crop_name, to_tensor
 from buds.models.resnet import ImageNormalize, ResNet
 
 
 @dataclass(frozen=True)
 class ClassifierConfig:
-    """Architecture of :class:`RestabClassifier`. ``image_size`` is (W, H) of the model input."""
+    """Architecture of :class:`RestabClassifier`. ``image_size`` is (W, H) of the model input.
+
+    ``point_crops`` adds an input per entry, cut around the ``stabilizer_arm``'s TCP in that camera's image;
+    ``calibration`` holds each such camera's :meth:`~buds.geometry.camera.CameraInfo.to_dict` (the rig the data
+    was recorded on).
+    """
 
     depth: int = 34
     cameras: tuple[str, ...] = ("overhead", "side")
     image_size: tuple[int, int] = (640, 480)
     width: float = 1.0  # ResNet width multiplier (1 = torchvision's layout)
+    point_crops: tuple = ()
+    calibration: tuple = ()  # ((camera, CameraInfo.to_dict()), ...) of the point crops' cameras
+    stabilizer_arm: str = "left"
 
     def __post_init__(self):
+        object.__setattr__(self, "point_crops", check_point_crops(self.point_crops, "ClassifierConfig.point_crops"))
+        object.__setattr__(self, "calibration", tuple((str(c), dict(d)) for c, d in self.calibration))
+        missing = sorted({c for c, _, _ in self.point_crops} - {c for c, _ in self.calibration})
+        if missing:
+            raise ConfigError(
+                f"ClassifierConfig.point_crops: no calibration of {missing}; a point crop needs its camera's "
+                "calibration (restab sets record it since the fourteenth pass: collect the set again)"
+            )
+        if self.point_crops and self.stabilizer_arm not in keys.ARMS:
+            raise ConfigError(f"ClassifierConfig.stabilizer_arm={self.stabilizer_arm!r}; allowed: {keys.ARMS}")
         if self.depth not in (18, 34):
             raise ConfigError(f"ClassifierConfig.depth={self.depth}; allowed: 18 or 34")
         if not 0.0 < self.width <= 1.0:
@@ -32,10 +56,49 @@ class ClassifierConfig:
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"ClassifierConfig.image_size={self.image_size}; need (W, H) with both >= 32")
 
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The input names, in the order the network reads them: the cameras, then the point crops."""
+        return (*self.cameras, *(point_crop_name(c) for c, _, _ in self.point_crops))
+
+
+def stabilizer_pixels(config: ClassifierConfig, camera: str, ee_pose: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) of the stabilizer's TCP in ``camera``'s image, from ``ee_pose`` (N, 14) (or (14,)); NaN where
+    the TCP is behind the camera."""
+    info = CameraInfo.from_dict(camera, dict(config.calibration)[camera])
+    k = keys.ARMS.index(config.stabilizer_arm)
+    tcp = np.asarray(ee_pose, float).reshape(-1, 14)[:, 7 * k : 7 * k + 3]
+    uv, z = info.project(tcp)
+    uv[z <= 0] = np.nan
+    return uv
+
+
+def input_views(config: ClassifierConfig, images: dict[str, np.ndarray], ee_pose: np.ndarray | None) -> list:
+    """uint8 (N, h, w, 3) per input of ``config.inputs``, at their own size (the caller resizes them to
+    ``config.image_size``): each camera's images ``images[camera]`` (N, H, W, 3), then each point crop, cut from
+    its camera's images around the stabilizer's TCP.
+
+    Raises:
+        ConfigError: point crops without ``ee_pose``, or a crop's camera image at another size than calibrated.
+    """
+    views = [images[c] for c in config.cameras]
+    if config.point_crops and ee_pose is None:
+        raise ConfigError("this f^r reads crops around the stabilizer's TCP; its input needs the ee_pose")
+    for camera, fw, fh in config.point_crops:
+        frames, calib = images[camera], dict(config.calibration)[camera]
+        if (frames.shape[2], frames.shape[1]) != (calib["width"], calib["height"]):
+            raise ConfigError(
+                f"{camera} images are {frames.shape[2]}x{frames.shape[1]}, its calibration "
+                f"{calib['width']}x{calib['height']}; record at the size f^r was trained on"
+            )
+        crops = crop_around(frames, stabilizer_pixels(config, camera, ee_pose), (fw, fh))
+        views.append(crops)
+    return views
+
 
 class RestabClassifier(nn.Module):
-    """Images (B, N_cam, 3, H, W) float in [0, 255] -> logits (B,). One ResNet shared by the cameras; the
-    pooled 512-d features of each camera are concatenated and mapped to one logit.
+    """Images (B, N_in, 3, H, W) float in [0, 255] -> logits (B,), the inputs in ``config.inputs`` order. One
+    ResNet shared by the inputs; the pooled 512-d features of each are concatenated and mapped to one logit.
 
     ``threshold`` (a buffer, saved with the weights) is the probability at which the classifier fires at run
     time; training sets it to the value that maximises F1 on the validation episodes (0.5 until then).
@@ -47,7 +110,7 @@ class RestabClassifier(nn.Module):
         self.normalize = ImageNormalize()
         self.backbone = ResNet(config.depth, width=config.width)
         del self.backbone.fc
-        self.fc = nn.Linear(self.backbone.out_channels * len(config.cameras), 1)
+        self.fc = nn.Linear(self.backbone.out_channels * len(config.inputs), 1)
         self.register_buffer("threshold", torch.tensor(0.5))
 
     def output_shape(self, input_shape: tuple[int, ...] | None = None) -> tuple[()]:
@@ -64,8 +127,10 @@ class RestabClassifier(nn.Module):
         return nn.functional.binary_cross_entropy_with_logits(self(images), labels.float())
 
     @torch.no_grad()
-    def predict(self, images: dict[str, np.ndarray]) -> float:
-        """Runtime: ``images[camera]`` uint8 (H, W, 3) -> probability that restabilizing is needed."""
+    def predict(self, images: dict[str, np.ndarray], ee_pose: np.ndarray | None = None) -> float:
+        """Runtime: ``images[camera]`` uint8 (H, W, 3) (and the ``ee_pose`` (14,) where the config has point
+        crops) -> probability that restabilizing is needed."""
         device = next(self.parameters()).device
-        x = torch.stack([to_tensor(images[c], self.config.image_size)[0] for c in self.config.cameras])
+        views = input_views(self.config, {c: im[None] for c, im in images.items()}, ee_pose)
+        x = torch.stack([to_tensor(v[0], self.config.image_size)[0] for v in views])
         return float(torch.sigmoid(self(x[None].to(device)))[0])

@@ -15,6 +15,56 @@ from buds.errors import ConfigError
 # width (u) and height (v). The crop keeps the stored image's pixels (a sharper view of a part of the frame) and is
 # then resized to the policy's image size like any camera.
 Crop = tuple[str, str, float, float, float, float]
+# An input cut around the stabilizer's TCP as a static camera sees it: (camera, width, height), the window as
+# fractions of the camera's image. It moves with the hold, so what lies next to the held point (a fresh cut beside
+# the pads) lands in the same place of the input whatever the point (docs/learning.md, fourteenth pass).
+PointCrop = tuple[str, float, float]
+
+
+def check_point_crops(crops, where: str) -> tuple[PointCrop, ...]:
+    """``crops`` as a tuple of :data:`PointCrop` tuples (JSON gives lists).
+
+    Raises:
+        ConfigError: an entry that is not (camera, width, height) with both fractions in (0, 1], or a camera twice.
+    """
+    out = []
+    for crop in crops:
+        try:
+            camera, fw, fh = crop
+            fw, fh = float(fw), float(fh)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: point crop {crop!r}; need (camera, width, height)") from None
+        if not (isinstance(camera, str) and camera):
+            raise ConfigError(f"{where}: point crop {crop!r}; the camera must be a non-empty string")
+        if not (0.0 < fw <= 1.0 and 0.0 < fh <= 1.0):
+            raise ConfigError(f"{where}: point crop of {camera!r} is {fw} x {fh}; need both fractions in (0, 1]")
+        out.append((camera, fw, fh))
+    cameras = [c[0] for c in out]
+    if len(set(cameras)) != len(cameras):
+        raise ConfigError(f"{where}: point crops name the cameras {cameras}; give each camera one crop")
+    return tuple(out)
+
+
+def point_crop_name(camera: str) -> str:
+    """The input name of a :data:`PointCrop` of ``camera``."""
+    return f"{camera}_at_stabilizer"
+
+
+def crop_around(images: np.ndarray, centres: np.ndarray, fraction: tuple[float, float]) -> np.ndarray:
+    """Windows of ``fraction`` (width, height) of each image (N, H, W, 3), centred on ``centres`` (N, 2) pixels
+    (u, v); a window that would leave the image is moved inside it, and a non-finite centre (a point behind the
+    camera) gives the image's centre. Returns uint8 (N, h, w, 3)."""
+    n, height, width = images.shape[:3]
+    w = min(width, max(1, round(fraction[0] * width)))
+    h = min(height, max(1, round(fraction[1] * height)))
+    centres = np.asarray(centres, float).reshape(n, 2)
+    out = np.empty((n, h, w, *images.shape[3:]), dtype=images.dtype)
+    for i in range(n):
+        u, v = centres[i] if np.all(np.isfinite(centres[i])) else (width / 2, height / 2)
+        u0 = int(np.clip(round(u - w / 2), 0, width - w))
+        v0 = int(np.clip(round(v - h / 2), 0, height - h))
+        out[i] = images[i, v0 : v0 + h, u0 : u0 + w]
+    return out
 
 
 def check_crops(crops, where: str) -> tuple[Crop, ...]:

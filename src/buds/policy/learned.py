@@ -39,11 +39,12 @@ class ClassifierRestab:
 
     def __init__(self, net: RestabClassifier):
         self.net = net
-        self.cameras = tuple(net.config.cameras)
+        self.cameras = tuple(dict.fromkeys((*net.config.cameras, *(c for c, _, _ in net.config.point_crops))))
         self.threshold = float(net.threshold)
 
     def probability(self, obs: dict[str, np.ndarray]) -> float:
-        return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras})
+        ee_pose = obs[keys.EE_POSE] if self.net.config.point_crops else None
+        return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras}, ee_pose)
 
 
 def load_checkpoint(path: str | os.PathLike, expected_class: type):

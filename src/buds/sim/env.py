@@ -49,6 +49,25 @@ _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BA
 MIN_IMAGE_SIDE, MAX_IMAGE_SIDE = 16, 4096
 
 
+def static_calibration(task: str, width: int, height: int, **task_kwargs: Any) -> dict[str, dict]:
+    """``CameraInfo.to_dict()`` of each static camera (:data:`buds.keys.STATIC_CAMERAS`) of ``task`` at an image
+    size of ``width`` x ``height``, without a renderer (no GL context: safe in a process that forks workers)."""
+    from buds.keys import STATIC_CAMERAS
+
+    spec = make_task(task, **task_kwargs)
+    model = mujoco.MjModel.from_xml_string(workcell.build_xml(spec.xml()))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    out = {}
+    for name in STATIC_CAMERAS:
+        cid = model.camera(name).id
+        s = spec.keypoint_image_scale(width) if name == spec.keypoint_camera else 1  # as BudsEnv renders it
+        w, h = check_image_size(s * width, s * height)
+        info = CameraInfo.from_mujoco(name, float(model.cam_fovy[cid]), data.cam_xpos[cid], data.cam_xmat[cid], w, h)
+        out[name] = info.to_dict()
+    return out
+
+
 def check_image_size(width, height) -> tuple[int, int]:
     """``(width, height)`` as ints if both are whole numbers in ``[MIN_IMAGE_SIDE, MAX_IMAGE_SIDE]``.
 

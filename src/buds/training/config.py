@@ -144,10 +144,16 @@ class RestabTrainConfig(ImageTrainConfig):
     augment_factor: int = 2
     cameras: tuple[str, ...] = ()
     consecutive: int = 3
+    # Inputs cut around the stabilizer's TCP in a static camera's image: ((camera, width, height), ...), the window
+    # as fractions of the image (buds.models.image.PointCrop; TaskSpec.restab_point_crops).
+    point_crops: tuple = ()
 
     def __post_init__(self):
         super().__post_init__()
+        from buds.models.image import check_point_crops
+
         check_range(type(self).__name__, "consecutive", self.consecutive, 1)
+        object.__setattr__(self, "point_crops", check_point_crops(self.point_crops, "RestabTrainConfig.point_crops"))
 
 
 @dataclass(frozen=True)
@@ -322,8 +328,8 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 
 def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
     """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, and
-    for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an unregistered task name changes nothing."""
+    ``keypoint_lr_schedule``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an
+    unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
     if task not in task_names():
@@ -332,6 +338,8 @@ def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DE
     if kind == "keypoint":
         fields = {"colour_augment": spec.keypoint_colour_augment, "lr_schedule": spec.keypoint_lr_schedule}
         return {k: v for k, v in fields.items() if v}
+    if kind == "restab" and preset == "quick" and spec.restab_point_crops:
+        return {"point_crops": tuple(spec.restab_point_crops)}
     if kind == "acting" and preset == "quick" and policy == DEFAULT_POLICY and spec.acting_crops:
         return {"crops": tuple(spec.acting_crops)}
     return {}

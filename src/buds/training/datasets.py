@@ -52,10 +52,11 @@ class KeypointSamples(Dataset):
 
 
 class RestabSamples(Dataset):
-    """Items ``{"images": uint8 (N_cam, 3, h, w), "label": float ()}``."""
+    """Items ``{"images": uint8 (N_in, 3, h, w), "label": float ()}``; ``views`` holds one uint8 (N, H, W, 3)
+    array per classifier input (:func:`buds.models.classifier.input_views`), resized here to ``size``."""
 
-    def __init__(self, images: dict[str, np.ndarray], labels: np.ndarray, cameras, size: tuple[int, int]):
-        self.images = torch.stack([_chw(images[c], size) for c in cameras], dim=1)
+    def __init__(self, views: list[np.ndarray], labels: np.ndarray, size: tuple[int, int]):
+        self.images = torch.stack([_chw(v, size) for v in views], dim=1)
         self.labels = torch.as_tensor(labels, dtype=torch.float32)
 
     def __len__(self) -> int:

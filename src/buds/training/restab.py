@@ -17,7 +17,7 @@ from buds.data.atomic import atomic_write_text
 from buds.data.restab import read_restab_set
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
-from buds.models.classifier import ClassifierConfig, RestabClassifier
+from buds.models.classifier import ClassifierConfig, RestabClassifier, input_views
 from buds.training.augment import augment, colour_config
 from buds.training.config import RestabTrainConfig
 from buds.training.datasets import Repeat, RestabSamples
@@ -111,14 +111,54 @@ def validate(
     }
 
 
-def _split(rs, valid_fraction: float, cameras, image_size) -> tuple[RestabSamples, RestabSamples, np.ndarray]:
+def _split(rs, valid_fraction: float, arch: ClassifierConfig) -> tuple[RestabSamples, RestabSamples, np.ndarray]:
     """(training samples, validation samples, validation mask): validation is whole episodes, evenly spaced."""
     is_valid = np.isin(rs.episodes, list(valid_episodes(rs.episodes.tolist(), valid_fraction)))
+    views = input_views(arch, rs.images, rs.ee_pose)
 
     def subset(mask: np.ndarray) -> RestabSamples:
-        return RestabSamples({c: v[mask] for c, v in rs.images.items()}, rs.labels[mask], cameras, image_size)
+        return RestabSamples([v[mask] for v in views], rs.labels[mask], arch.image_size)
 
     return subset(~is_valid), subset(is_valid), is_valid
+
+
+def architecture(config: RestabTrainConfig, rs) -> ClassifierConfig:
+    """f^r's architecture for the restab set ``rs``: its cameras (or ``config.cameras``) and ``config.point_crops``
+    with the calibration the set recorded.
+
+    Raises:
+        DatasetError: no cameras recorded, or point crops of a set without the stabilizer's pose or the crop
+            cameras' calibration (a set collected before the fourteenth pass: collect it again).
+    """
+    if not rs.cameras:
+        raise DatasetError(f"{config.data}: no cameras recorded; pass cameras explicitly")
+    crops = config.point_crops
+    calibration = rs.calibration or {}
+    if crops:
+        lacking = [c for c, _, _ in crops if c not in calibration]
+        if rs.ee_pose is None or lacking or not rs.stabilizer_arm:
+            raise DatasetError(
+                f"{config.data}: point crops {[c for c, _, _ in crops]} need the stabilizer's pose and the "
+                f"calibration of each crop's camera, which this set lacks (calibrated: {sorted(calibration)}); "
+                "collect it again with this buds (buds collect --kind restab)"
+            )
+        absent = [c for c, _, _ in crops if c not in rs.images]
+        if absent:
+            raise DatasetError(f"{config.data}: point crops of {absent}, which the set has no images of")
+    return ClassifierConfig(
+        depth=config.depth,
+        cameras=tuple(config.cameras) or rs.cameras,
+        image_size=tuple(config.image_size),
+        width=config.width,
+        point_crops=crops,
+        calibration=tuple((c, calibration[c]) for c, _, _ in crops),
+        stabilizer_arm=rs.stabilizer_arm or "left",
+    )
+
+
+def _cameras_read(cameras, point_crops) -> list[str]:
+    """The cameras to read of a restab set: ``cameras`` and the point crops' (none: every camera)."""
+    return list(dict.fromkeys((*cameras, *(c for c, _, _ in point_crops)))) if cameras else []
 
 
 def calibrate(run_dir: str | os.PathLike) -> dict:
@@ -129,8 +169,8 @@ def calibrate(run_dir: str | os.PathLike) -> dict:
     from buds.training.load import load_model
 
     model, config = load_model(run_dir)
-    rs = read_restab_set(config.data, list(model.config.cameras))
-    _, valid_set, is_valid = _split(rs, config.valid_fraction, model.config.cameras, model.config.image_size)
+    rs = read_restab_set(config.data, _cameras_read(model.config.cameras, model.config.point_crops))
+    _, valid_set, is_valid = _split(rs, config.valid_fraction, model.config)
     metrics = validate(model, valid_set, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
     save_checkpoint(run_dir, model, config)
     path = Path(run_dir) / "metrics.json"
@@ -141,18 +181,13 @@ def calibrate(run_dir: str | os.PathLike) -> dict:
 
 def run(config: RestabTrainConfig) -> TrainResult:
     """Train on the restab set ``config.data``; write the run folder ``config.out``; return the result."""
-    rs = read_restab_set(config.data, list(config.cameras) or None)
-    cameras = rs.cameras
-    if not cameras:
-        raise DatasetError(f"{config.data}: no cameras recorded; pass cameras explicitly")
-    arch = ClassifierConfig(
-        depth=config.depth, cameras=cameras, image_size=tuple(config.image_size), width=config.width
-    )
+    rs = read_restab_set(config.data, _cameras_read(config.cameras, config.point_crops) or None)
+    arch = architecture(config, rs)
     model = seeded_init(config.seed, lambda: RestabClassifier(arch))
     if config.pretrained:
         model.backbone.load_pretrained(config.pretrained)
 
-    base, valid_set, is_valid = _split(rs, config.valid_fraction, cameras, arch.image_size)
+    base, valid_set, is_valid = _split(rs, config.valid_fraction, arch)
     train_set = Repeat(base, max(1, config.augment_factor) * len(base))
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
