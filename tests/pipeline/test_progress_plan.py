@@ -58,6 +58,19 @@ def test_estimates_use_the_recorded_time_of_a_finished_item_and_like_items_of_th
     assert makespan([5, 4, 3, 3, 1], 2) == 8 and makespan([5, 4], 1) == 9
 
 
+def test_built_in_estimates_give_every_row_that_runs_buds_loop_buds_rate(tmp_path):
+    from buds.pipeline.estimate import EVAL_S_PER_TRIAL
+
+    config = ReproduceConfig(("cut_vegetable",), "quick", tmp_path / "new", trials=20, workers=2, demos=(5,))
+    estimates = estimate_items(config, stage_items(config))
+    per_trial = {k.split("/")[-1]: e.seconds * 2 / 20 for k, e in estimates.items() if k.startswith("eval/")}
+    buds = EVAL_S_PER_TRIAL["buds"]
+    assert per_trial["buds__train"] == per_trial["buds+oracle-restab__train"] == per_trial["buds-5demo__train"] == buds
+    # No-Restable is BUDS's loop without f^r (Cut Vegetable: 29.4 s a trial against BUDS's 32.0), not a 3-s default.
+    assert per_trial["no-restable__train"] == EVAL_S_PER_TRIAL["no-restable"] > 0.8 * buds
+    assert per_trial["oracle__train"] == EVAL_S_PER_TRIAL["oracle"]
+
+
 def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "never"
     assert main(["reproduce", "--task", "marker_cap", "--preset", "quick", "--out", str(out), "--dry-run"]) == 0

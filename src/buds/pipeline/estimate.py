@@ -66,8 +66,16 @@ TRAIN_S = {
 # Evaluation wall seconds per trial by method, on 1 worker process beside 1-2 other jobs: the 20-trial rows of
 # issue 11's fifth pass (Marker Cap, Cut Vegetable, Pepper Grinder; BUDS 21.5 / 37.2 / 36.3 s, the oracle 7.8 s
 # on Cut Vegetable). A trial that goes further takes longer, so better models make evaluation slower. The
-# BC-Stabilizer and Monolithic rates are BUDS's scaled by their older ratio to it (not re-measured).
-EVAL_S_PER_TRIAL = {"oracle": 8.0, "buds": 32.0, "bc-stabilizer": 45.0, "monolithic": 57.0, "buds-40demo": 32.0}
+# BC-Stabilizer and Monolithic rates are BUDS's scaled by their older ratio to it (not re-measured). No-Restable:
+# Cut Vegetable's 20-trial row of the fourteenth pass (29.4 s; BUDS 32.0 s, the oracle 8.8 s in the same run).
+EVAL_S_PER_TRIAL = {
+    "oracle": 8.0,
+    "buds": 32.0,
+    "bc-stabilizer": 45.0,
+    "no-restable": 29.0,
+    "monolithic": 57.0,
+    "buds-40demo": 32.0,
+}
 EVAL_WORKERS_MEASURED = 1
 DEFAULT_S = {"collect": 2.0, "train": 200.0, "eval": 3.0}  # per item / model / trial, for a kind not listed
 
@@ -105,8 +113,8 @@ def _builtin(config: ReproduceConfig, item: StageItem) -> float:
             return low + (high - low) * (n - ACTING_DEMOS) / (DATASETS["acting_40"][1] - ACTING_DEMOS)
         return table.get(item.name, DEFAULT_S["train"])
     # An ablation (``buds+oracle-...``) or BUDS on another number of demos (``buds-<N>demo``) runs BUDS's loop:
-    # BUDS's rate.
-    like = "buds" if demos_of(item.kind) else item.kind.split("+")[0]
+    # BUDS's rate; the oracle on pixels runs the oracle's.
+    like = "buds" if demos_of(item.kind) else "oracle" if item.kind.startswith("oracle") else item.kind.split("+")[0]
     per_trial = EVAL_S_PER_TRIAL.get(item.kind, EVAL_S_PER_TRIAL.get(like, DEFAULT_S["eval"]))
     return item.count * per_trial * EVAL_WORKERS_MEASURED / max(1, min(config.workers, item.count))
 
