@@ -307,6 +307,8 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
         # 128x96, not 64x48: at 64x48 f^r could not tell the stabilizer on the capped marker from it on the next
         # one, and fired again after every restabilize (Marker Cap, docs/learning.md).
         "image_size": (128, 96),
+        # 0.25 trained in 0.55 of the time and did as well on Marker Cap, but on Cut Vegetable, where f^r fails,
+        # BUDS fell from 50.0 to 28.3 (14 fʳ failures against 6; 20 trials, docs/learning.md, fourteenth pass).
         "width": 0.5,
         "epochs": 6,
         "batch_size": 32,
