@@ -93,14 +93,17 @@ def test_restab_rollout_keeps_the_first_frames_after_each_hold_as_negatives():
     from buds.collection.episode import AFTER_HOLD_FRAMES, RESTAB_FRAMES, _record_restab
 
     def step(phase, needed=False):
-        return (phase, {"side_rgb": np.zeros(1)}, None, {"oracle": SimpleNamespace(restabilize_needed=needed)})
+        obs = {"side_rgb": np.zeros(1), "ee_pose": np.zeros(14)}
+        return (phase, obs, None, {"oracle": SimpleNamespace(restabilize_needed=needed)})
 
     # Acting frames 0-99 (40 zeros, then the delayed restabilize's 60 ones), the hold, 100-149, a hold, 150-179.
     steps = [step("act") for _ in range(40)] + [step("act", True) for _ in range(60)]
     steps += [step("stabilize") for _ in range(8)] + [step("act") for _ in range(50)]
     steps += [step("aside") for _ in range(5)] + [step("act") for _ in range(30)]
     kept: list[tuple[int, int]] = []
-    tape = SimpleNamespace(add_step=lambda images, label, step: kept.append((step, label)), end_episode=lambda s: None)
+    tape = SimpleNamespace(
+        add_step=lambda images, label, step, ee_pose: kept.append((step, label)), end_episode=lambda s: None
+    )
     _record_restab(tape, steps, ("side",), seed=0)
     frames = dict(kept)
     assert len(frames) == RESTAB_FRAMES
