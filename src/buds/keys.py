@@ -13,6 +13,13 @@ STATIC_CAMERAS = ("overhead", "side")  # mounted on the world: one calibration h
 ARMS = ("left", "right")
 
 
+def arm_slice(arm: str) -> slice:
+    """The 7 entries of ``arm`` in a 14-D per-arm vector (``ee_pose``: position 3 + quaternion 4; an action:
+    Δ position 3 + Δ rotation 3 + gripper 1), left arm first."""
+    k = ARMS.index(arm)
+    return slice(7 * k, 7 * k + 7)
+
+
 def image_key(camera: str) -> str:
     """Dataset key of a camera's RGB image, e.g. ``overhead_rgb`` (robomimic's ``<camera>_image`` style)."""
     return f"{camera}_{RGB}"

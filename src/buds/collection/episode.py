@@ -23,7 +23,7 @@ from buds.parallel import process_state
 from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
-from buds.sim.env import ARMS, BudsEnv
+from buds.sim.env import BudsEnv
 from buds.sim.scripted import ActorExpert
 
 RESTAB_FRAMES = 100  # per rollout, as the paper
@@ -196,11 +196,6 @@ def _obs_subset(obs: dict, cameras: tuple[str, ...]) -> dict:
     return out
 
 
-def _arm_slice(arm: str) -> slice:
-    k = ARMS.index(arm)
-    return slice(7 * k, 7 * k + 7)
-
-
 def _segments(steps, phase: str):
     """Runs of consecutive steps in ``phase``."""
     run: list = []
@@ -312,13 +307,13 @@ def _record_demos(config, env, tape: _Tape, steps, cameras, progress: float, see
     phase = "act" if config.kind == "acting" else "stabilize"
     for segment in _segments(steps, phase):
         if config.kind == "stabilizer":
-            segment = [s for s in segment if np.linalg.norm(s[2][_arm_slice(env.task.stabilizer_arm)][:3]) > 1e-6]
+            segment = [s for s in segment if np.linalg.norm(s[2][keys.arm_slice(env.task.stabilizer_arm)][:3]) > 1e-6]
             if len(segment) < 2:
                 continue
         for k, (_, obs, action, _, _, label) in enumerate(segment):
             if config.kind == "acting":
                 a = label  # the expert's clean action (DART); the executed one is in ``action``
             else:
-                a = action[_arm_slice(env.task.stabilizer_arm)][:3]
+                a = action[keys.arm_slice(env.task.stabilizer_arm)][:3]
             tape.add_step(_obs_subset(obs, cameras), a, reward=0.0, done=k == len(segment) - 1)
         tape.end_episode({"seed": seed, "progress": progress})

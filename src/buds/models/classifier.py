@@ -66,8 +66,7 @@ def stabilizer_pixels(config: ClassifierConfig, camera: str, ee_pose: np.ndarray
     """Pixels (N, 2) of the stabilizer's TCP in ``camera``'s image, from ``ee_pose`` (N, 14) (or (14,)); NaN where
     the TCP is behind the camera."""
     info = CameraInfo.from_dict(camera, dict(config.calibration)[camera])
-    k = keys.ARMS.index(config.stabilizer_arm)
-    tcp = np.asarray(ee_pose, float).reshape(-1, 14)[:, 7 * k : 7 * k + 3]
+    tcp = np.asarray(ee_pose, float).reshape(-1, 14)[:, keys.arm_slice(config.stabilizer_arm)][:, :3]
     uv, z = info.project(tcp)
     uv[z <= 0] = np.nan
     return uv

@@ -61,11 +61,17 @@ def static_calibration(task: str, width: int, height: int, **task_kwargs: Any) -
     out = {}
     for name in STATIC_CAMERAS:
         cid = model.camera(name).id
-        s = spec.keypoint_image_scale(width) if name == spec.keypoint_camera else 1  # as BudsEnv renders it
-        w, h = check_image_size(s * width, s * height)
+        w, h = camera_image_size(spec, name, width, height)
         info = CameraInfo.from_mujoco(name, float(model.cam_fovy[cid]), data.cam_xpos[cid], data.cam_xmat[cid], w, h)
         out[name] = info.to_dict()
     return out
+
+
+def camera_image_size(task: Task, camera: str, width: int, height: int) -> tuple[int, int]:
+    """The size ``camera`` renders at in an environment of ``width`` x ``height``: the keypoint camera may render
+    larger (``Task.keypoint_min_width``)."""
+    s = task.keypoint_image_scale(width) if camera == task.keypoint_camera else 1
+    return check_image_size(s * width, s * height)
 
 
 def check_image_size(width, height) -> tuple[int, int]:
@@ -130,9 +136,9 @@ class BudsEnv(gym.Env):
         self.keypoint_scale = self.task.keypoint_image_scale(self.width)
         self._renderers = {}
         if self.keypoint_scale > 1:
-            s = self.keypoint_scale
-            w, h = check_image_size(s * self.width, s * self.height)
-            self._renderers[self.task.keypoint_camera] = CameraRenderer(self.model, w, h, (self.task.keypoint_camera,))
+            kp = self.task.keypoint_camera
+            w, h = camera_image_size(self.task, kp, self.width, self.height)
+            self._renderers[kp] = CameraRenderer(self.model, w, h, (kp,))
         for name in cameras:
             if name not in CAMERAS:
                 raise UnknownNameError("camera", name, CAMERAS)
