@@ -20,9 +20,21 @@ def images_folder(root, n: int = 3):
     return root / "overhead"
 
 
-def episodes_file(path, n: int = 2, steps: int = 12):
+def overhead_calibration() -> dict:
+    """``CameraInfo.to_dict()`` of an 80x60 camera 1 m above the world origin, looking down."""
+    T = np.diag([1.0, -1.0, -1.0, 1.0])
+    T[2, 3] = 1.0
+    return {"K": [[60.0, 0, W / 2], [0, 60.0, H / 2], [0, 0, 1]], "T_world_cam": T.tolist(), "width": W, "height": H}
+
+
+def episodes_file(path, n: int = 2, steps: int = 12, pose: bool = False):
+    """``n`` rollouts of ``steps`` steps; ``pose``: as ``buds run-real --record`` writes them, with ``ee_pose``
+    observations (the left TCP moving along x) and the overhead camera's calibration and the stabilizer arm."""
     rng = np.random.default_rng(1)
-    with EpisodeWriter(path, env_meta={"env_name": "real"}) as w:
+    meta = {"env_name": "real"}
+    if pose:
+        meta.update(calibration={"overhead": overhead_calibration()}, stabilizer_arm="left")
+    with EpisodeWriter(path, env_meta=meta) as w:
         for _ in range(n):
             for t in range(steps):
                 obs = {
@@ -30,6 +42,10 @@ def episodes_file(path, n: int = 2, steps: int = 12):
                     "wrist_rgb": rng.integers(0, 255, (H, W, 3), dtype=np.uint8),
                     "proprio": np.zeros(14, np.float32),
                 }
+                if pose:
+                    obs["ee_pose"] = np.array(
+                        [0.02 * t - 0.1, 0, 0.2, 1, 0, 0, 0] + [0.3, 0, 0.2, 1, 0, 0, 0], np.float32
+                    )
                 w.add_step(obs, np.zeros(3, np.float32))
             w.end_episode()
     return path

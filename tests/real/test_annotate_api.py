@@ -102,6 +102,52 @@ def test_restab_frames_save_a_valid_restab_set(tmp_path):
     assert rs.labels[rs.episodes == 1].tolist() == [0] * 12
 
 
+def test_a_recording_with_poses_gives_a_restab_set_f_r_can_read_around_the_hold(tmp_path):
+    """A ``buds run-real --record`` file carries the arms' poses, the cameras' calibration and the stabilizer arm;
+    the restab set saved from it keeps them, so f^r trains with a point crop on real data."""
+    from dataclasses import replace
+
+    from buds.errors import DatasetError
+    from buds.real.annotation_store import AnnotationStore
+    from buds.training import run
+    from buds.training.config import preset_config
+
+    from .annotate_data import overhead_calibration
+
+    source = episodes_file(tmp_path / "rollouts.hdf5", n=4, steps=6, pose=True)
+    store = AnnotationStore(AnnotateConfig(source, tmp_path / "restab.hdf5", "episodes"))
+    for k, demo in enumerate(store.items):
+        store.set_restab_frame(demo, 3 if k % 2 else None)
+    assert store.save() == 4 and validate(tmp_path / "restab.hdf5") == []
+    rs = read_restab_set(tmp_path / "restab.hdf5")
+    assert rs.calibration == {"overhead": overhead_calibration()} and rs.stabilizer_arm == "left"
+    assert rs.ee_pose.shape == (24, 14)
+    np.testing.assert_allclose(rs.ee_pose[rs.episodes == 1][:, 0], [0.02 * t - 0.1 for t in range(6)], atol=1e-6)
+    config = preset_config(
+        "restab",
+        "quick",
+        data=str(tmp_path / "restab.hdf5"),
+        out=str(tmp_path / "fr"),
+        point_crops=(("overhead", 0.5, 0.5),),
+        epochs=1,
+        image_size=(64, 48),
+        augment_factor=1,
+        valid_fraction=0.25,
+        progress=False,
+    )
+    result = run(config)
+    assert result.model.config.inputs == ("overhead", "wrist", "overhead_at_stabilizer")
+    # without poses in the recording the set has none, and the crop is refused with what to do
+    plain = episodes_file(tmp_path / "plain.hdf5")
+    store = AnnotationStore(AnnotateConfig(plain, tmp_path / "plain_restab.hdf5", "episodes"))
+    store.set_restab_frame("demo_0", 5)
+    store.save()
+    rs = read_restab_set(tmp_path / "plain_restab.hdf5")
+    assert rs.ee_pose is None and rs.calibration is None
+    with pytest.raises(DatasetError, match="annotate a recording"):
+        run(replace(config, data=str(tmp_path / "plain_restab.hdf5"), out=str(tmp_path / "fr2")))
+
+
 def test_depth_beside_any_image_name_is_stored(tmp_path):
     import imageio.v3 as iio
 

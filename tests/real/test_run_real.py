@@ -121,6 +121,12 @@ def test_dry_run_runs_a_whole_episode_of_algorithm_1(dry_run_config, tmp_path, c
         1 for e in record["log"]["events"] if e["state"] == "act" and e["restab"]
     )
     assert ep.obs["overhead_rgb"].shape[1:] == (H, W, 3) and ep.actions.shape[1] == 3
+    # with what f^r's point crops read once annotated: the poses, each camera's calibration, the stabilizer arm
+    from buds.data.episodes import read_env_meta
+
+    meta = read_env_meta(rollouts)
+    assert ep.obs["ee_pose"].shape == (len(ep), 14) and meta["stabilizer_arm"] == "left"
+    assert set(meta["calibration"]) == {"overhead"} and meta["calibration"]["overhead"]["width"] == W
 
 
 def test_old_calibration_is_refused_by_the_checklist(dry_run_config, tmp_path, capsys):

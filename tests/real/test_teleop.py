@@ -147,3 +147,34 @@ def test_teleop_command_on_the_dry_run_cell(tmp_path, monkeypatch, capsys):
     assert "kept 1 ([3] steps)" in capsys.readouterr().err
     eps = read_episodes(tmp_path / "d.hdf5")
     np.testing.assert_allclose(eps[0].actions, [[0, 0, -0.005]] * 3, atol=1e-7)
+    from buds.data.episodes import read_env_meta
+
+    meta = read_env_meta(tmp_path / "d.hdf5")  # what an annotated restab set needs for f^r's point crops
+    assert meta["stabilizer_arm"] == "left" and set(meta["calibration"]) == {"overhead"}
+    assert eps[0].obs["ee_pose"].shape == (3, 14)
+
+
+def test_teleop_command_in_simulation_records_the_static_cameras_calibration(tmp_path, monkeypatch, capsys):
+    """``buds teleop --task``: the episode file names the stabilizer arm and the static cameras' calibration at the
+    size the images were recorded (what ``buds annotate --episodes`` carries into a restab set)."""
+    from buds.cli.main import main
+    from buds.collection import teleop_input
+    from buds.data.episodes import read_env_meta
+    from buds.keys import STATIC_CAMERAS
+
+    keys = iter(["f", "\n"])
+
+    class Keys:
+        name = "keyboard"
+
+        def read(self):
+            return teleop_input.parse_keys(next(keys, "q"))
+
+    monkeypatch.setattr(teleop_input, "KeyboardInput", Keys)
+    out = tmp_path / "sim.hdf5"
+    assert main(["teleop", "--task", "marker_cap", "--out", str(out), "--episodes", "1"]) == 0, capsys.readouterr().err
+    meta = read_env_meta(out)
+    (ep,) = read_episodes(out)
+    assert meta["stabilizer_arm"] == "left" and set(meta["calibration"]) == set(STATIC_CAMERAS)
+    overhead = meta["calibration"]["overhead"]  # the keypoint camera, rendered larger than the others
+    assert (overhead["height"], overhead["width"]) == ep.obs["overhead_rgb"].shape[1:3] == (480, 640)

@@ -68,11 +68,15 @@ def main(args: argparse.Namespace) -> int:
                     model = LabelledPoint(camera, args.hold_pixel, args.hold_point)
                 return SimRobot(env, obs), model
 
-            meta = {"env_name": args.task}
+            from buds.data.restab import CALIBRATION, STABILIZER_ARM
+            from buds.sim.env import static_calibration
+
+            calibration = static_calibration(args.task, env.width, env.height)
+            meta = {"env_name": args.task, CALIBRATION: calibration, STABILIZER_ARM: env.task.stabilizer_arm}
         else:
             from buds.real.clock import SimulatedClock, SystemClock
             from buds.real.config import load_config
-            from buds.real.run import build_robot
+            from buds.real.run import build_robot, recording_meta
 
             config = load_config(args.config)
             if not (args.hold_pixel or args.hold_point):
@@ -89,7 +93,7 @@ def main(args: argparse.Namespace) -> int:
                     input("reset the scene for the next demonstration, then press Enter ")
                 return robot, model
 
-            meta = {"env_name": "real", "config": str(args.config)}
+            meta = recording_meta(robot, args.config)
         print("keys: a/d s/w f/r move x/y/z (j/l k/i u/o turn), Enter finish, x discard, z re-record, q quit")
         config = TeleopConfig(args.out, args.episodes, args.speed, args.max_step, space, args.max_steps, meta)
         summary = TeleopSession(start, device, config).run()

@@ -7,7 +7,8 @@ Two sources:
   top-left pixel's corner) or is skipped. Saved as a keypoint set (:mod:`buds.data.keypoints`).
 - ``episodes``: every ``demo_N`` of an episode file; each rollout gets the first frame from which the
   stabilizing point must move (``None``: never). Saved as a restab set (:mod:`buds.data.restab`): label 0 before
-  that frame, 1 from it on, with every camera's images.
+  that frame, 1 from it on, with every camera's images, and, where the recording has them, its ``ee_pose`` and
+  the file's calibration and stabilizer arm (what f^r's point crops read).
 
 Every label is written at once to ``<out>.progress.json`` (write-then-rename), so a reload, a crash or a second
 session resumes where the first stopped; an existing output file without progress is read back instead.
@@ -273,18 +274,40 @@ class AnnotationStore:
             )
         return len(labelled)
 
+    def poses(self, demo: str) -> np.ndarray | None:
+        """(T, 14) both arms' TCP poses in rollout ``demo`` (``obs/ee_pose``), or ``None`` where it has none."""
+        from buds.data.h5append import open_dataset
+
+        with open_dataset(self.config.source) as f:
+            obs = f[keys.DATA][demo][keys.OBS]
+            return obs[keys.EE_POSE][()] if keys.EE_POSE in obs else None
+
     def _save_episodes(self, path: Path) -> int:
-        from buds.data.restab import RestabSetWriter
+        from buds.data.episodes import read_env_meta
+        from buds.data.restab import CALIBRATION, STABILIZER_ARM, RestabSetWriter
 
         labelled = [(i, d) for i, d in enumerate(self.items) if d in self.labels]
         if not labelled:
             raise DatasetError("no rollout has a restabilize frame (or 'never') yet; mark one before saving")
-        writer = RestabSetWriter(path, self.cameras, meta={"source": str(self.config.source)})
+        # A recording's calibration and stabilizer arm (buds run-real --record, buds teleop) and its poses travel
+        # into the restab set, so that f^r can be trained with point crops on it.
+        meta = read_env_meta(self.config.source)
+        poses = {d: self.poses(d) for _, d in labelled}
+        if any(p is None for p in poses.values()):
+            poses = dict.fromkeys(poses)
+        writer = RestabSetWriter(
+            path,
+            self.cameras,
+            meta={"source": str(self.config.source)},
+            calibration=meta.get(CALIBRATION),
+            stabilizer_arm=meta.get(STABILIZER_ARM),
+        )
         for index, demo in labelled:
             frame = self.labels[demo]["frame"]
             images = {c: self.frames(demo, c) for c in self.cameras}
             for t in range(len(images[self.camera])):
                 label = int(frame is not None and t >= frame)
-                writer.add_step({c: images[c][t] for c in self.cameras}, label, step=t)
+                pose = None if poses[demo] is None else poses[demo][t]
+                writer.add_step({c: images[c][t] for c in self.cameras}, label, step=t, ee_pose=pose)
             writer.end_episode(episode=index)
         return len(labelled)

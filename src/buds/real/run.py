@@ -93,6 +93,22 @@ def build_robot(config: RealConfig, dry_run: bool, clock: Clock, operator: Opera
     return URBimanualRobot(config, cameras, calibration, factory, clock, operator)
 
 
+def recording_meta(robot: URBimanualRobot, config_path: str | os.PathLike, **extra) -> dict:
+    """The metadata of an episode file recorded on the cell (``buds run-real --record``, ``buds teleop``): besides
+    the config, every camera's calibration (all are mounted on the world) and the stabilizer arm. ``buds annotate
+    --episodes`` carries both into the restab set, where f^r's point crops need them. Call after ``connect``."""
+    from buds.data.restab import CALIBRATION, STABILIZER_ARM
+
+    calibration = {name: robot.camera(name).to_dict() for name in robot.cameras}
+    return {
+        "env_name": "real",
+        "config": str(config_path),
+        CALIBRATION: calibration,
+        STABILIZER_ARM: robot.stab,
+        **extra,
+    }
+
+
 def run(
     args: RunRealConfig,
     ask: Callable[[str], bool] = lambda item: False,
@@ -120,9 +136,7 @@ def run(
     if args.record is not None:
         from buds.data.episodes import EpisodeWriter
 
-        writer = EpisodeWriter(
-            args.record, env_meta={"env_name": "real", "config": str(args.config), "dry_run": args.dry_run}
-        )
+        writer = EpisodeWriter(args.record, env_meta=recording_meta(robot, args.config, dry_run=args.dry_run))
         robot.recorder = writer
     episode = run_episode(robot, components)
     if writer is not None and writer.pending_steps:

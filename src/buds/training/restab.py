@@ -140,7 +140,8 @@ def architecture(config: RestabTrainConfig, rs) -> ClassifierConfig:
             raise DatasetError(
                 f"{config.data}: point crops {[c for c, _, _ in crops]} need the stabilizer's pose and the "
                 f"calibration of each crop's camera, which this set lacks (calibrated: {sorted(calibration)}); "
-                "collect it again with this buds (buds collect --kind restab)"
+                "collect it again with this buds (buds collect --kind restab), or annotate a recording made with "
+                "it (buds run-real --record, buds teleop)"
             )
         absent = [c for c, _, _ in crops if c not in rs.images]
         if absent:
