@@ -19,10 +19,11 @@ import numpy as np
 
 from buds.collection import CollectConfig
 from buds.collection import run as collect
+from buds.data.episodes import read_env_meta
 from buds.data.keypoints import read_keypoint_set
+from buds.policy.learned import load_point_model
 from buds.seeds import COLLECT_SEED_BASE
 from buds.training.keypoint import keypoint_metrics
-from buds.training.load import load_model
 
 
 def main() -> None:
@@ -33,36 +34,44 @@ def main() -> None:
     p.add_argument("--n", type=int, default=30, help="held-out images")
     p.add_argument("--variant", default="train")
     p.add_argument("--data", type=Path, help="an existing held-out set (default: collect one)")
+    p.add_argument("--save", type=Path, help="keep the collected held-out set at this path (default: deleted)")
     args = p.parse_args()
 
-    data = args.data
     t0 = time.perf_counter()
-    if data is None:
-        data = Path(tempfile.mkdtemp(prefix="buds_heldout_")) / f"{args.kind}.hdf5"
-        collect(
-            CollectConfig(
-                task=args.task,
-                kind=args.kind,
-                out=data,
-                n=args.n,
-                variant=args.variant,
-                seed=COLLECT_SEED_BASE["keypoint_heldout"],
-                progress_bar=False,
+    if args.data is not None:
+        ks, variant = read_keypoint_set(args.data), read_env_meta(args.data).get("variant", "?")
+    else:
+        with tempfile.TemporaryDirectory(prefix="buds_heldout_") as tmp:
+            data = args.save or Path(tmp) / f"{args.kind}.hdf5"
+            collect(
+                CollectConfig(
+                    task=args.task,
+                    kind=args.kind,
+                    out=data,
+                    n=args.n,
+                    variant=args.variant,
+                    seed=COLLECT_SEED_BASE["keypoint_heldout"],
+                    progress_bar=False,
+                )
             )
-        )
+            ks, variant = read_keypoint_set(data), args.variant
     collect_s = time.perf_counter() - t0
-    ks = read_keypoint_set(data)
-    model, _ = load_model(args.model)
+    # The runtime's model: coarse to fine where the run folder holds a refine/ model; the coarse one alone too.
+    net = load_point_model(args.model, ks.cameras[0]).net
+    coarse = getattr(net, "coarse", None)
     t0 = time.perf_counter()
-    pred = np.asarray(model.predict(ks.images))
+    pred = np.asarray(net.predict(ks.images))
     infer_ms = (time.perf_counter() - t0) / len(ks) * 1000
     metrics = keypoint_metrics(pred, ks, np.arange(len(ks)))
+    if coarse is not None:
+        alone = keypoint_metrics(np.asarray(coarse.predict(ks.images)), ks, np.arange(len(ks)))
+        metrics.update({f"coarse_{k}": v for k, v in alone.items()})
     print(
         json.dumps(
             {
                 "task": args.task,
                 "kind": args.kind,
-                "variant": args.variant,
+                "variant": variant,
                 "images": len(ks),
                 "image_size": list(ks.images.shape[2:0:-1]),
                 **metrics,

@@ -9,7 +9,8 @@ Three sources, best first (each estimate says which):
   rate per item, per model or per trial. Training rates are used only when that run had the same preset.
 - ``built-in``: :data:`COLLECT_S_PER_ITEM`, :data:`TRAIN_S` and :data:`EVAL_S_PER_TRIAL`, measured on this
   project's 2-core machine, mostly on Marker Cap (each table says where its figures come from). Other tasks
-  differ: Jacket Zip's cloth makes its collection and evaluation 2 to 5 times slower.
+  differ, and evaluation depends on success (a trial that goes further takes longer): Jacket Zip's from-scratch
+  run of the sixteenth pass took 1.9 times its built-in estimate to collect and 0.64 times to evaluate.
 """
 
 from __future__ import annotations

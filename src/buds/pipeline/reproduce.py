@@ -239,7 +239,9 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
         overrides = {
             "epochs": 1,
             **({"steps_per_epoch": 2} if kind in ("acting", "bc-stabilizer", "monolithic") else {}),
-            **({"augment_factor": 1} if kind in ("keypoint", "grasp", "restab") else {}),
+            # Thin networks: a tiny end-to-end run's folder was 2.4 GB at full width (57-MB point models, 172-MB
+            # resume states), 1.5 GB at a quarter (tests/pipeline/test_reproduce_tiny.py).
+            **({"augment_factor": 1, "width": 0.25} if kind in ("keypoint", "grasp", "restab") else {}),
             **overrides,
         }
     run_dir = config.out / "models" / item.task / item.name
