@@ -162,3 +162,33 @@ def test_synthetic_episode_file_validates(tmp_path):
     path = write_episodes(tmp_path / "ep.hdf5", episodes=3, steps=4, size=(32, 24), action_dim=14)
     assert validate(path) == []
     assert read_episodes(path)[0].actions.shape == (4, 14)
+
+
+def test_frames_are_stored_compressed_and_read_back_exactly(tmp_path):
+    """Rendered frames go to disk lzf-compressed, one chunk per step; small arrays stay plain."""
+    rng = np.random.default_rng(0)
+    frames = np.repeat(rng.integers(0, 255, (4, 120, 160, 1), dtype=np.uint8), 3, axis=-1)  # 58 KiB each
+    with EpisodeWriter(tmp_path / "e.hdf5", {"env_name": "marker_cap"}) as w:
+        for t in range(4):
+            w.add_step({"overhead_rgb": frames[t], keys.EE_POSE: np.zeros(14, np.float32)}, [0.0, 0.0, 0.0])
+        w.end_episode()
+    with h5py.File(tmp_path / "e.hdf5") as f:
+        obs = f["data/demo_0/obs"]
+        assert obs["overhead_rgb"].compression == "lzf" and obs["overhead_rgb"].chunks == (1, 120, 160, 3)
+        assert obs[keys.EE_POSE].compression is None
+    np.testing.assert_array_equal(read_episodes(tmp_path / "e.hdf5")[0].obs["overhead_rgb"], frames)
+    assert validate(tmp_path / "e.hdf5") == []
+
+    with RestabSetWriter(tmp_path / "r.hdf5", ["overhead"]) as w:
+        for t in range(4):
+            w.add_step({"overhead": frames[t]}, t // 2, step=t)
+        w.end_episode()
+    np.testing.assert_array_equal(read_restab_set(tmp_path / "r.hdf5").images["overhead"], frames)
+
+    image = np.repeat(rng.integers(0, 255, (240, 320, 1), dtype=np.uint8), 3, axis=-1)
+    with KeypointSetWriter(tmp_path / "k.hdf5") as w:
+        w.add(image, (10.0, 20.0), camera="overhead", task="marker_cap")
+    with h5py.File(tmp_path / "k.hdf5") as f:
+        (group,) = f["data"].values()
+        assert group[keys.IMAGE].compression == "lzf" and group[keys.IMAGE].chunks == (240, 320, 3)
+    np.testing.assert_array_equal(read_keypoint_set(tmp_path / "k.hdf5").images[0], image)

@@ -22,7 +22,15 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
+from buds.data.h5append import (
+    append_group,
+    create_file,
+    dumps_meta,
+    open_dataset,
+    open_for_append,
+    read_array,
+    write_array,
+)
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
 
@@ -104,7 +112,7 @@ class EpisodeWriter:
         def write(group: h5py.Group) -> int:
             obs_group = group.create_group(keys.OBS)
             for k in steps[0][0]:
-                obs_group.create_dataset(k, data=np.stack([s[0][k] for s in steps]))
+                write_array(obs_group, k, np.stack([s[0][k] for s in steps]))
             group.create_dataset(keys.ACTIONS, data=np.stack([s[1] for s in steps]))
             group.create_dataset(keys.REWARDS, data=np.array([s[2] for s in steps], dtype=np.float32))
             group.create_dataset(keys.DONES, data=np.array([s[3] for s in steps], dtype=np.uint8))

@@ -86,6 +86,25 @@ def append_group(
         ) from exc
 
 
+COMPRESS_MIN_BYTES = 1 << 16
+
+
+def write_array(group: h5py.Group, name: str, data: np.ndarray, per_step: bool = True) -> None:
+    """``group[name] = data``; images and depth maps (arrays of at least 64 KiB with two or more dimensions per
+    item) are stored lzf-compressed, one chunk per step where ``per_step`` (a stack over time) or whole.
+
+    Rendered frames shrink about fourfold (Pepper Grinder's 40-demo acting set: 214 → 51 MB) and are decoded once,
+    as training reads a set into memory. h5py reads them transparently, as robomimic's readers do.
+    """
+    data = np.asarray(data)
+    item_dims = data.ndim - 1 if per_step else data.ndim
+    if item_dims < 2 or data.nbytes < COMPRESS_MIN_BYTES:
+        group.create_dataset(name, data=data)
+        return
+    chunks = (1, *data.shape[1:]) if per_step else data.shape
+    group.create_dataset(name, data=data, compression="lzf", chunks=chunks)
+
+
 def drop_units(path: str | os.PathLike, prefix: str, keep: int) -> int:
     """Delete the units ``<prefix>N`` with ``N >= keep`` (and their names in ``mask/*``); return how many went.
 

@@ -21,7 +21,15 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
+from buds.data.h5append import (
+    append_group,
+    create_file,
+    dumps_meta,
+    open_dataset,
+    open_for_append,
+    read_array,
+    write_array,
+)
 from buds.errors import DatasetError
 
 OPTIONAL_FIELDS = {
@@ -93,7 +101,7 @@ class KeypointSetWriter:
 
         def write(group: h5py.Group) -> int:
             for name, value in fields.items():
-                group.create_dataset(name, data=value)
+                write_array(group, name, value, per_step=False)
             group.attrs.update({keys.CAMERA: camera, keys.TASK: task, keys.EPISODE: int(episode), keys.SEED: int(seed)})
             return 1
 

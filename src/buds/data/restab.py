@@ -20,7 +20,15 @@ import h5py
 import numpy as np
 
 from buds import keys
-from buds.data.h5append import append_group, create_file, dumps_meta, open_dataset, open_for_append, read_array
+from buds.data.h5append import (
+    append_group,
+    create_file,
+    dumps_meta,
+    open_dataset,
+    open_for_append,
+    read_array,
+    write_array,
+)
 from buds.errors import DatasetError
 
 CALIBRATION, STABILIZER_ARM = "calibration", "stabilizer_arm"  # attributes of ``data``
@@ -87,7 +95,7 @@ class RestabSetWriter:
 
         def write(group: h5py.Group) -> int:
             for cam in self.cameras:
-                group.create_dataset(keys.image_key(cam), data=np.stack([s[0][cam] for s in steps]))
+                write_array(group, keys.image_key(cam), np.stack([s[0][cam] for s in steps]))
             group.create_dataset(keys.LABEL, data=np.array([s[1] for s in steps], dtype=np.uint8))
             group.create_dataset(keys.STEP, data=np.array([s[2] for s in steps], dtype=np.int64))
             if steps[0][3] is not None:
