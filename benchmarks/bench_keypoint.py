@@ -10,6 +10,7 @@ Collects a held-out keypoint (or grasp) set from seeds the training never used (
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import tempfile
 import time
@@ -23,7 +24,7 @@ from buds.data.episodes import read_env_meta
 from buds.data.keypoints import read_keypoint_set
 from buds.policy.learned import load_point_model
 from buds.seeds import COLLECT_SEED_BASE
-from buds.training.keypoint import keypoint_metrics
+from buds.training.keypoint import keypoint_metrics, seen_surface_z
 
 
 def main() -> None:
@@ -33,16 +34,18 @@ def main() -> None:
     p.add_argument("--kind", default="keypoint", choices=("keypoint", "grasp"))
     p.add_argument("--n", type=int, default=30, help="held-out images")
     p.add_argument("--variant", default="train")
-    p.add_argument("--data", type=Path, help="an existing held-out set (default: collect one)")
-    p.add_argument("--save", type=Path, help="keep the collected held-out set at this path (default: deleted)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--data", type=Path, help="an existing held-out set (default: collect one)")
+    source.add_argument("--save", type=Path, help="keep the collected held-out set at this path (default: deleted)")
     args = p.parse_args()
 
     t0 = time.perf_counter()
     if args.data is not None:
         ks, variant = read_keypoint_set(args.data), read_env_meta(args.data).get("variant", "?")
     else:
-        with tempfile.TemporaryDirectory(prefix="buds_heldout_") as tmp:
-            data = args.save or Path(tmp) / f"{args.kind}.hdf5"
+        keep = args.save is not None
+        with contextlib.nullcontext() if keep else tempfile.TemporaryDirectory(prefix="buds_heldout_") as tmp:
+            data = args.save if keep else Path(tmp) / f"{args.kind}.hdf5"
             collect(
                 CollectConfig(
                     task=args.task,
@@ -62,9 +65,10 @@ def main() -> None:
     t0 = time.perf_counter()
     pred = np.asarray(net.predict(ks.images))
     infer_ms = (time.perf_counter() - t0) / len(ks) * 1000
-    metrics = keypoint_metrics(pred, ks, np.arange(len(ks)))
+    surface_z = seen_surface_z(ks, args.kind)
+    metrics = keypoint_metrics(pred, ks, np.arange(len(ks)), surface_z)
     if coarse is not None:
-        alone = keypoint_metrics(np.asarray(coarse.predict(ks.images)), ks, np.arange(len(ks)))
+        alone = keypoint_metrics(np.asarray(coarse.predict(ks.images)), ks, np.arange(len(ks)), surface_z)
         metrics.update({f"coarse_{k}": v for k, v in alone.items()})
     print(
         json.dumps(

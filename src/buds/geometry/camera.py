@@ -107,3 +107,24 @@ class CameraInfo:
         d_cam = np.array([(uv[0] - self.K[0, 2]) / self.K[0, 0], (uv[1] - self.K[1, 2]) / self.K[1, 1], 1.0])
         d = self.T_world_cam[:3, :3] @ d_cam
         return self.T_world_cam[:3, 3].copy(), d / np.linalg.norm(d)
+
+
+OCCLUDED_ABOVE_M = 0.05  # a deprojected keypoint this far above its flat object's surface saw an arm in front of it
+
+
+def onto_surface(points_world: np.ndarray, camera_origin: np.ndarray, surface_z: float | None) -> np.ndarray:
+    """Points (N, 3) or (3,) deprojected onto an arm in front of a flat object (more than
+    :data:`OCCLUDED_ABOVE_M` above ``surface_z``), moved along the ray from ``camera_origin`` (3,) or (N, 3) down
+    to the object's surface at ``surface_z``; the others, and all where ``surface_z`` is ``None``, unchanged.
+
+    The runtime does this to f^k's and f^g's points (:meth:`buds.taskspec.TaskSpec.seen_surface_z`), and
+    training's validation measures the points so moved.
+    """
+    points = np.asarray(points_world, dtype=float)
+    if surface_z is None:
+        return points
+    origin = np.broadcast_to(np.asarray(camera_origin, dtype=float), points.shape)
+    above = points[..., 2] - surface_z > OCCLUDED_ABOVE_M
+    scale = (surface_z - origin[..., 2]) / (points[..., 2] - origin[..., 2])
+    moved = origin + scale[..., None] * (points - origin)
+    return np.where(above[..., None], moved, points)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from buds import keys
-from buds.geometry.camera import CameraInfo
+from buds.geometry.camera import CameraInfo, onto_surface
 from buds.runtime.guard import check_point
 from buds.runtime.interface import MotionResult
 from buds.runtime.monitor import AnsweredByMonitor, OracleMonitor, TaskMonitor
@@ -25,7 +25,6 @@ from buds.sim.env import BudsEnv
 from buds.sim.workcell import WORKSPACE_HIGH, WORKSPACE_LOW
 
 CLEAR_TOL_M = 0.03  # an arm this close to its parking or start pose leaves the overhead view clear
-OCCLUDED_ABOVE_M = 0.05  # a deprojected keypoint this far above its flat object's surface saw an arm in front of it
 
 
 class OnDemandObservation(Mapping):
@@ -122,11 +121,8 @@ class SimRobot(AnsweredByMonitor):
         """A keypoint deprojected onto an arm in front of a flat object (more than ``OCCLUDED_ABOVE_M`` above the
         task's :meth:`~buds.sim.task.Task.seen_surface_z`) is moved along the keypoint camera's ray down to the
         object's surface. Points on the surface (oracle points included) are returned unchanged."""
-        z = self.env.task.seen_surface_z(role)
-        if z is None or point[2] - z <= OCCLUDED_ABOVE_M:
-            return point
         origin = self.env.camera(self.env.task.keypoint_camera).T_world_cam[:3, 3]
-        return origin + (z - origin[2]) / (point[2] - origin[2]) * (point - origin)
+        return onto_surface(point, origin, self.env.task.seen_surface_z(role))
 
     def grasp_point(self, surface_world: np.ndarray, role: str) -> np.ndarray:
         point = self._seen_point(np.asarray(surface_world, float), role)

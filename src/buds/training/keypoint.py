@@ -19,6 +19,7 @@ import torch
 
 from buds.data.keypoints import KeypointSet, read_keypoint_set
 from buds.data.split import valid_episodes
+from buds.geometry.camera import onto_surface
 from buds.models.heatmap import (
     HeatmapConfig,
     KeypointHeatmapNet,
@@ -41,8 +42,15 @@ def deproject(uv: np.ndarray, depth_m: np.ndarray, K: np.ndarray, T_world_cam: n
     return np.einsum("nij,nj->ni", T_world_cam[:, :3, :3], x_cam) + T_world_cam[:, :3, 3]
 
 
-def keypoint_metrics(pred_uv: np.ndarray, ks: KeypointSet, idx: np.ndarray) -> dict:
-    """Validation metrics of predictions ``pred_uv`` (N, 2) for samples ``idx`` of ``ks``."""
+def keypoint_metrics(pred_uv: np.ndarray, ks: KeypointSet, idx: np.ndarray, surface_z: float | None = None) -> dict:
+    """Validation metrics of predictions ``pred_uv`` (N, 2) for samples ``idx`` of ``ks``.
+
+    ``median_px_error`` over every sample; ``in_region_rate`` over the samples whose labelled point shows in the
+    image (not where an arm covers it, as the actor's forearm covers Jacket Zip's mid-zip holds);
+    ``median_world_error_m`` of the deprojected points, moved down to ``surface_z`` where they lie on an arm in
+    front of the object, as the runtime moves them (:func:`buds.geometry.camera.onto_surface`; the task's
+    ``seen_surface_z``, :func:`seen_surface_z`).
+    """
     true_uv = ks.keypoints[idx]
     metrics = {"median_px_error": float(np.median(np.linalg.norm(pred_uv - true_uv, axis=1)))}
     h, w = ks.images.shape[1:3]
@@ -50,17 +58,33 @@ def keypoint_metrics(pred_uv: np.ndarray, ks: KeypointSet, idx: np.ndarray) -> d
     row = np.clip(np.floor(pred_uv[:, 1]).astype(int), 0, h - 1)
     inside = (pred_uv[:, 0] >= 0) & (pred_uv[:, 0] < w) & (pred_uv[:, 1] >= 0) & (pred_uv[:, 1] < h)
     if ks.region is not None:
-        metrics["in_region_rate"] = float(np.mean(inside & ks.region[idx, row, col]))
+        true_px = np.clip(np.floor(true_uv).astype(int), 0, [w - 1, h - 1])
+        shown = ks.region[idx, true_px[:, 1], true_px[:, 0]]  # the labelled point itself is seen
+        if shown.any():
+            metrics["in_region_rate"] = float(np.mean((inside & ks.region[idx, row, col])[shown]))
     if ks.depth is not None and ks.K is not None and ks.T_world_cam is not None and ks.point_world is not None:
         d = ks.depth[idx, row, col]
         valid = (d > 0) & inside
         err = np.full(len(idx), np.nan)
         if valid.any():
-            pw = deproject(pred_uv[valid], d[valid], ks.K[idx][valid], ks.T_world_cam[idx][valid])
+            T = ks.T_world_cam[idx][valid]
+            pw = onto_surface(deproject(pred_uv[valid], d[valid], ks.K[idx][valid], T), T[:, :3, 3], surface_z)
             err[valid] = np.linalg.norm(pw - ks.point_world[idx][valid], axis=1)
         metrics["median_world_error_m"] = float(np.nanmedian(err)) if valid.any() else float("nan")
         metrics["valid_depth_rate"] = float(valid.mean())
     return metrics
+
+
+def seen_surface_z(ks: KeypointSet, kind: str) -> float | None:
+    """The height of the flat surface a ``kind`` (``keypoint``: the stabilizer's, ``grasp``: the actor's) point
+    lies on in the set's task (:meth:`buds.taskspec.TaskSpec.seen_surface_z`); ``None`` for several tasks, an
+    unregistered one (a real set) or one that does not say."""
+    from buds.sim.task import make_task, task_names
+
+    tasks = set(ks.tasks)
+    if len(tasks) != 1 or (task := tasks.pop()) not in task_names():
+        return None
+    return make_task(task).seen_surface_z("actor" if kind == "grasp" else "stabilizer")
 
 
 def split(ks: KeypointSet, valid_fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -128,6 +152,7 @@ def run(config: KeypointTrainConfig) -> TrainResult:
     train_set = Repeat(base, max(1, config.augment_factor) * len(base))
     valid_set = KeypointSamples(ks.images[valid_idx], ks.keypoints[valid_idx], arch.image_size)
     scale = np.array([ks.image_size[0] / arch.image_size[0], ks.image_size[1] / arch.image_size[1]])
+    surface_z = seen_surface_z(ks, config.kind)
 
     def prepare(batch: dict, device: torch.device, g: torch.Generator) -> dict:
         images, kp = batch["image"].to(device).float(), batch["keypoint"].to(device)
@@ -149,11 +174,11 @@ def run(config: KeypointTrainConfig) -> TrainResult:
             losses.append(m.loss(images, kp).item() * len(images))
             preds.append(heatmap_peak(m(images)).cpu().numpy())
         pred_uv = np.concatenate(preds) * scale
-        metrics = {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx)}
+        metrics = {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx, surface_z)}
         if fine is not None:
             coarse = {f"coarse_{k}": v for k, v in metrics.items() if k != "valid_loss"}
             refined = RefinedPointNet(m, fine.to(device)).predict(ks.images[valid_idx])  # m: in eval mode here
-            metrics = {**metrics, **keypoint_metrics(refined, ks, valid_idx), **coarse}
+            metrics = {**metrics, **keypoint_metrics(refined, ks, valid_idx, surface_z), **coarse}
         return metrics
 
     return fit(model, train_set, objective, evaluate, config, prepare)
