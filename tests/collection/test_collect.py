@@ -188,3 +188,27 @@ def test_the_actor_of_restab_rollouts_is_loaded_from_a_pi_a_run_folder(tmp_path)
     policy.reset()
     action = policy.act({k: v[0] for k, v in ep.obs.items()})
     assert action.shape == (3,) and np.all(np.isfinite(action))
+
+
+def test_random_table_tints_each_episode_and_changes_nothing_else(tmp_path):
+    """``random_table``: the same seeds give the same labels and geometry; the table's pixels take another colour
+    per episode, never a neutral one; a resume must keep the setting; other kinds refuse it."""
+    plain = read_keypoint_set(_collect(tmp_path, "keypoint", 6))
+    out = tmp_path / "tinted.hdf5"
+    run(CollectConfig(task=TASK, kind="keypoint", out=out, n=6, random_table=True, progress_bar=False))
+    assert validate(out) == []
+    tinted = read_keypoint_set(out)
+    np.testing.assert_array_equal(tinted.keypoints, plain.keypoints)
+    np.testing.assert_array_equal(tinted.depth, plain.depth)
+    corner = (slice(30, 40), slice(150, 170))  # the table's front left, which nothing covers
+    plain_colour = plain.images[:, corner[0], corner[1]].reshape(len(plain), -1, 3).mean(1)
+    tinted_colour = tinted.images[:, corner[0], corner[1]].reshape(len(tinted), -1, 3).mean(1)
+    assert np.allclose(plain_colour, plain_colour[0], atol=2)  # one table colour
+    by_episode = {int(e): c for e, c in zip(tinted.episodes, tinted_colour, strict=True)}
+    assert len(by_episode) >= 2 and len({tuple(np.round(c)) for c in by_episode.values()}) == len(by_episode)
+    for c in by_episode.values():
+        assert np.abs(c - plain_colour[0]).max() > 5 and c.max() - c.min() > 10, c  # another colour, not grey
+    with pytest.raises(ConfigError, match="random_table"):
+        run(CollectConfig(task=TASK, kind="keypoint", out=out, n=8, resume=True, progress_bar=False))
+    with pytest.raises(ConfigError, match="keypoint and grasp"):
+        CollectConfig(task=TASK, kind="acting", out=tmp_path / "a.hdf5", random_table=True)

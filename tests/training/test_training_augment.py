@@ -127,3 +127,21 @@ def test_random_shift_moves_a_whole_window_by_at_most_pad_pixels():
         ]
         assert len(found) == 1, found
     assert not torch.equal(out, images)  # seed 0 moves at least one window
+
+
+def test_strong_negative_turns_a_share_of_images_into_negatives_and_keeps_the_labels():
+    """``strong_negative``: the strong table, and a fifth of the images as negatives (a light object on a dark
+    ground becomes dark on light); the warp, and so the keypoints, are those of the other tables."""
+    images = _red(16)
+    out = strong_colour(images, dataclasses.replace(AugmentConfig(), negative_probability=1.0), torch.Generator())
+    assert torch.equal(out, 255 - images)
+    config = colour_config("strong_negative")
+    assert config == dataclasses.replace(STRONG_COLOUR, negative_probability=0.2)
+    images, kp = _blobs(20)
+    images, kp = images.repeat(10, 1, 1, 1), kp.repeat(10, 1)
+    g = torch.Generator().manual_seed(3)
+    _, strong_kp = augment(images, kp, torch.Generator().manual_seed(3), STRONG_COLOUR)
+    out, negative_kp = augment(images, kp, g, config)
+    assert torch.equal(strong_kp, negative_kp)
+    bright = out.mean((1, 2, 3)) > 127  # the blobs lie on black: only a negative is mostly bright
+    assert 0.1 < bright.float().mean() < 0.3, bright.float().mean()

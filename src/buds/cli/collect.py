@@ -45,6 +45,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "cluster, see docs/cluster.md); needs pip install 'buds[cluster]'; --workers is then ignored",
     )
     p.add_argument(
+        "--random-table",
+        action="store_true",
+        help="keypoint and grasp sets: a random table tint per episode (never grey, white or black), so a point "
+        "model learns its object apart from the table's colour",
+    )
+    p.add_argument(
         "--actor",
         default="",
         metavar="RUN_DIR",
@@ -74,6 +80,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             ray=args.ray,
             actor=args.actor,
+            random_table=args.random_table,
         )
     )
     print(

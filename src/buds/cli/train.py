@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=COLOUR_AUGMENTS,
         default=None,
         help="for keypoint, grasp, restab: paper (the appendix table) or strong (plus the whole hue circle, channel "
-        "shuffles, grey and random convolutions, for unseen objects); default: the preset's",
+        "shuffles, grey and random convolutions, for unseen objects) or strong_negative (and a fifth of the images as "
+        "negatives); default: the preset's",
     )
     parser.add_argument(
         "--fine-proprio",

@@ -59,6 +59,9 @@ class CollectConfig:
             the oracle still holding, restabilizing (one restabilize late) and labelling. f^r then sees the frames
             of the policy it runs beside (DAgger-style); ``--resume`` into a copy of a scripted set adds them to
             it (from its last seed, which a resume always redoes).
+        random_table: ``keypoint`` and ``grasp`` only: each episode's table gets a random tint
+            (:func:`buds.sim.workcell.random_table_tint`), so a point model cannot find its object by the contrast
+            with one table's colour (unseen objects, docs/learning.md).
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
     jobs and this process writes their items in seed order. An episode whose worker died is rerun
@@ -82,6 +85,7 @@ class CollectConfig:
     workers: int = 1
     ray: str = ""
     actor: str = ""
+    random_table: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -99,6 +103,8 @@ class CollectConfig:
             raise ConfigError(f"CollectConfig.workers={self.workers} must be ≥ 1")
         if self.actor and self.kind != "restab":
             raise ConfigError(f"CollectConfig.actor applies to restab rollouts only, not to {self.kind!r} data")
+        if self.random_table and self.kind not in ("keypoint", "grasp"):
+            raise ConfigError(f"CollectConfig.random_table applies to keypoint and grasp sets only, not {self.kind!r}")
         if self.actor and not (Path(self.actor) / "config.json").exists():
             raise ConfigError(f"CollectConfig.actor={self.actor!r}: no π^a run folder there (config.json missing)")
 
@@ -216,7 +222,7 @@ def _summary(config: CollectConfig, out: Path, made: int, already: int, episodes
 _ITEM = {"keypoint": (keys.SAMPLE_PREFIX, keys.SEED), "grasp": (keys.SAMPLE_PREFIX, keys.SEED)}
 _ITEM["restab"] = (keys.EPISODE_PREFIX, keys.EPISODE)
 _ITEM.update({k: (keys.DEMO_PREFIX, "seed") for k in ("acting", "stabilizer", "bimanual")})
-_SAME = ("task", "kind", "variant", "start", "image_size")  # settings a resumed file must share
+_SAME = ("task", "kind", "variant", "start", "image_size", "random_table")  # settings a resumed file must share
 
 
 def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
@@ -240,6 +246,7 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
             stored = json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
         except (TypeError, ValueError):
             stored = {}
+    stored = {"random_table": False, **stored}  # files from before random_table had none
     different = {k: (stored.get(k), meta[k]) for k in _SAME if stored.get(k) != meta[k]}
     if different:
         detail = ", ".join(f"{k} {a!r} in the file, {b!r} now" for k, (a, b) in different.items())

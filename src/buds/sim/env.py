@@ -257,6 +257,12 @@ class BudsEnv(gym.Env):
         """Distance between the pads (m): 0.085 open, 0 closed on nothing."""
         return float(STROKE_M - self.data.qpos[self._finger_q[arm]].sum())
 
+    def tint_table(self, rgb: np.ndarray | None) -> None:
+        """Multiply the table's colour by ``rgb`` (3,) in [0, 1] in every later image (``None``: its own colour).
+        Only the appearance changes; physics does not read it."""
+        material = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_MATERIAL, "table")
+        self.model.mat_rgba[material, :3] = (1.0, 1.0, 1.0) if rgb is None else np.clip(rgb, 0.0, 1.0)
+
     def camera(self, name: str) -> CameraInfo:
         """Calibration (``K``, ``T_world_cam``, ``width``, ``height``) of a camera at the current state."""
         if name not in self.renderer.cameras:

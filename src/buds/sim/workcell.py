@@ -34,6 +34,7 @@ WORKSPACE_HIGH = np.array([0.5, 0.9, 0.75])
 # Fixed grasp orientation: approach axis straight down, closing direction along world x.
 CAMERA_FOVY_DEG = {"overhead": 40.0, "side": 55.0, "wrist": 75.0}
 SIDE_POS = np.array([0.0, 1.25, 0.7])  # the side camera, in front of the table, looking back at the arms
+TABLE_TINT_SEED_OFFSET = 10_000_019  # random_table_tint draws from seed + this, apart from the episode's other draws
 SIDE_TARGET = np.array([0.0, 0.42, 0.12])  # the point at its image centre (TaskXml.side_view moves both)
 
 
@@ -71,6 +72,20 @@ class TaskXml:
             raise ConfigError(f"TaskXml.tools has unknown arms {sorted(unknown)}; valid arms: {', '.join(ARMS)}")
         if self.side_view is not None and not 0.1 <= self.side_view[1] <= 2.0:
             raise ConfigError(f"TaskXml.side_view distance {self.side_view[1]} m; allowed: 0.1 .. 2.0")
+
+
+def random_table_tint(seed: int) -> np.ndarray:
+    """An RGB tint (3,) of the table, drawn from ``seed``: hue anywhere, saturation 0.35–1, value 0.25–0.95,
+    multiplied with the table's own colour (:meth:`buds.sim.env.BudsEnv.tint_table`).
+
+    For point-model sets (``buds collect --random-table``): the object must be told apart from any ground, not
+    from this table's tan. The tinted table is never a neutral grey, white or black (saturation ≥ 0.18, value
+    0.16–0.74), so the colours of Jacket Zip's unseen jackets (grey and black) are not among them.
+    """
+    import colorsys
+
+    rng = np.random.default_rng(seed + TABLE_TINT_SEED_OFFSET)
+    return np.array(colorsys.hsv_to_rgb(rng.uniform(0, 1), rng.uniform(0.35, 1.0), rng.uniform(0.25, 0.95)))
 
 
 def base_pose(arm: str) -> tuple[np.ndarray, np.ndarray]:

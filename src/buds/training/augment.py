@@ -11,7 +11,7 @@ top-left pixel's corner. Every random draw comes from the ``torch.Generator`` pa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import kornia
 import torch
@@ -44,6 +44,7 @@ class AugmentConfig:
     channel_shuffle_probability: float = 0.0  # share of images whose R, G, B are permuted at random
     grayscale_probability: float = 0.0  # share of images turned grey
     random_conv_probability: float = 0.0  # share of images passed through a random 3x3 colour-mixing convolution
+    negative_probability: float = 0.0  # share of images turned into their negative (255 - x; RandAugment's Invert)
 
     def __post_init__(self):
         for name in (
@@ -64,7 +65,7 @@ class AugmentConfig:
             if lo > hi:
                 raise ConfigError(f"AugmentConfig.{name}=({lo}, {hi}); the lower bound must not exceed the upper")
         for name in ("edge_probability", "channel_shuffle_probability", "grayscale_probability",
-                     "random_conv_probability"):  # fmt: skip
+                     "random_conv_probability", "negative_probability"):  # fmt: skip
             if not 0 <= getattr(self, name) <= 1:
                 raise ConfigError(f"AugmentConfig.{name}={getattr(self, name)}; allowed: [0, 1]")
         if self.blur_sigma[0] < 0 or self.noise_std[0] < 0 or self.scale[0] <= 0 or self.gamma_contrast[0] <= 0:
@@ -172,6 +173,8 @@ def strong_colour(images: torch.Tensor, config: AugmentConfig, g: torch.Generato
             y = y * sel.std(dims, keepdim=True) + sel.mean(dims, keepdim=True)
             x = x.clone()
             x[pick] = y.clamp(0, 255)
+    if config.negative_probability > 0:  # drawn only when on: "strong" keeps its random stream
+        x = torch.where(chosen(config.negative_probability).view(b, 1, 1, 1), 255 - x, x)
     return x
 
 
@@ -181,11 +184,15 @@ STRONG_COLOUR = AugmentConfig(
     grayscale_probability=0.05,
     random_conv_probability=0.1,
 )
-_COLOUR = {"paper": AugmentConfig(), "strong": STRONG_COLOUR}
+# STRONG_COLOUR and, on a fifth of the images, the negative: light parts on dark become dark on light, which hue,
+# channel shuffles and grey never do (an object whose brightness contrast is the other way round).
+STRONG_NEGATIVE = replace(STRONG_COLOUR, negative_probability=0.2)
+_COLOUR = {"paper": AugmentConfig(), "strong": STRONG_COLOUR, "strong_negative": STRONG_NEGATIVE}
 
 
 def colour_config(name: str) -> AugmentConfig:
-    """The augmentation of ``ImageTrainConfig.colour_augment``: ``paper`` (the appendix table) or ``strong``."""
+    """The augmentation of ``ImageTrainConfig.colour_augment``: ``paper`` (the appendix table), ``strong`` or
+    ``strong_negative``."""
     if name not in _COLOUR:
         raise UnknownNameError("colour augmentation", name, COLOUR_AUGMENTS)
     return _COLOUR[name]
@@ -227,6 +234,7 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | No
 
 __all__ = [
     "STRONG_COLOUR",
+    "STRONG_NEGATIVE",
     "AugmentConfig",
     "affine_matrices",
     "augment",

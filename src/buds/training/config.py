@@ -23,7 +23,11 @@ KINDS = ("keypoint", "grasp", "restab", "acting", "bc-stabilizer", "monolithic")
 POLICY_KINDS = ("acting", "bc-stabilizer", "monolithic")  # roles a registered policy algorithm fills
 DEFAULT_POLICY = "bc_rnn"
 PRESETS = ("quick", "paper")
-COLOUR_AUGMENTS = ("paper", "strong")  # ImageTrainConfig.colour_augment: buds.training.augment.colour_config
+COLOUR_AUGMENTS = (
+    "paper",
+    "strong",
+    "strong_negative",
+)  # ImageTrainConfig.colour_augment: buds.training.augment.colour_config
 DEVICES = ("cpu", "cuda")
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -92,7 +96,8 @@ class ImageTrainConfig(TrainConfig):
     depth: int = 18
     image_size: tuple[int, int] = (128, 96)
     augment_factor: int = 10  # each epoch sees every image this many times, freshly augmented
-    colour_augment: str = "paper"  # "strong": the paper's table plus hue, channel shuffle, grey, random convolutions
+    colour_augment: str = "paper"  # "strong": the paper's table plus hue, channel shuffle, grey, random convolutions;
+    # "strong_negative": and the negative of a fifth of the images
     width: float = 1.0  # ResNet (and heatmap decoder) width multiplier; 1: the paper's networks
 
     def __post_init__(self):
