@@ -104,7 +104,10 @@ class CollectConfig:
         if self.actor and self.kind != "restab":
             raise ConfigError(f"CollectConfig.actor applies to restab rollouts only, not to {self.kind!r} data")
         if self.random_table and self.kind not in ("keypoint", "grasp"):
-            raise ConfigError(f"CollectConfig.random_table applies to keypoint and grasp sets only, not {self.kind!r}")
+            raise ConfigError(
+                f"random_table (--random-table) tints the table of keypoint and grasp sets only, not of {self.kind!r} "
+                "data; drop it"
+            )
         if self.actor and not (Path(self.actor) / "config.json").exists():
             raise ConfigError(f"CollectConfig.actor={self.actor!r}: no π^a run folder there (config.json missing)")
 
