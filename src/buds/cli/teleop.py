@@ -68,11 +68,11 @@ def main(args: argparse.Namespace) -> int:
                     model = LabelledPoint(camera, args.hold_pixel, args.hold_point)
                 return SimRobot(env, obs), model
 
-            from buds.data.restab import CALIBRATION, STABILIZER_ARM
+            from buds.data.restab import restab_source_meta
             from buds.sim.env import static_calibration
 
             calibration = static_calibration(args.task, env.width, env.height)
-            meta = {"env_name": args.task, CALIBRATION: calibration, STABILIZER_ARM: env.task.stabilizer_arm}
+            meta = restab_source_meta(args.task, calibration, env.task.stabilizer_arm)
         else:
             from buds.real.clock import SimulatedClock, SystemClock
             from buds.real.config import load_config

@@ -34,6 +34,13 @@ from buds.errors import DatasetError
 CALIBRATION, STABILIZER_ARM = "calibration", "stabilizer_arm"  # attributes of ``data``
 
 
+def restab_source_meta(env_name: str, calibration: dict, stabilizer_arm: str, **extra) -> dict:
+    """The ``env_args`` of an episode file recorded by hand or on the cell (``buds teleop``, ``buds run-real
+    --record``): besides ``env_name`` and ``extra``, each static camera's calibration (``CameraInfo.to_dict()``)
+    and the stabilizer arm, which ``buds annotate --episodes`` carries into a restab set for f^r's point crops."""
+    return {"env_name": env_name, CALIBRATION: calibration, STABILIZER_ARM: stabilizer_arm, **extra}
+
+
 class RestabSetWriter:
     """Buffers one rollout's labelled images and appends it as ``data/episode_N`` on ``end_episode``."""
 

@@ -97,16 +97,10 @@ def recording_meta(robot: URBimanualRobot, config_path: str | os.PathLike, **ext
     """The metadata of an episode file recorded on the cell (``buds run-real --record``, ``buds teleop``): besides
     the config, every camera's calibration (all are mounted on the world) and the stabilizer arm. ``buds annotate
     --episodes`` carries both into the restab set, where f^r's point crops need them. Call after ``connect``."""
-    from buds.data.restab import CALIBRATION, STABILIZER_ARM
+    from buds.data.restab import restab_source_meta
 
     calibration = {name: robot.camera(name).to_dict() for name in robot.cameras}
-    return {
-        "env_name": "real",
-        "config": str(config_path),
-        CALIBRATION: calibration,
-        STABILIZER_ARM: robot.stab,
-        **extra,
-    }
+    return restab_source_meta("real", calibration, robot.stab, config=str(config_path), **extra)
 
 
 def run(
