@@ -212,3 +212,17 @@ def test_random_table_tints_each_episode_and_changes_nothing_else(tmp_path):
         run(CollectConfig(task=TASK, kind="keypoint", out=out, n=8, resume=True, progress_bar=False))
     with pytest.raises(ConfigError, match="keypoint and grasp"):
         CollectConfig(task=TASK, kind="acting", out=tmp_path / "a.hdf5", random_table=True)
+
+
+def test_random_table_default_is_the_tasks_choice_for_its_keypoint_set(tmp_path):
+    """Unset, ``random_table`` follows ``TaskSpec.keypoint_random_table`` for keypoint sets only (Jacket Zip on,
+    Marker Cap off, every grasp set off); a value given wins."""
+
+    def resolved(task, kind, **kw):
+        return CollectConfig(task=task, kind=kind, out=tmp_path / "x.hdf5", **kw).random_table
+
+    assert resolved("jacket_zip", "keypoint") is True
+    assert resolved("jacket_zip", "grasp") is False and resolved("jacket_zip", "acting") is False
+    assert resolved("marker_cap", "keypoint") is False
+    assert resolved("jacket_zip", "keypoint", random_table=False) is False
+    assert resolved("marker_cap", "grasp", random_table=True) is True

@@ -46,9 +46,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--random-table",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="keypoint and grasp sets: a random table tint per episode (never grey, white or black), so a point "
-        "model learns its object apart from the table's colour",
+        "model learns its object apart from the table's colour (default: the task's choice for its keypoint set, "
+        "on for jacket_zip; off for every other set)",
     )
     p.add_argument(
         "--actor",

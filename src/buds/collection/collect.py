@@ -61,7 +61,8 @@ class CollectConfig:
             it (from its last seed, which a resume always redoes).
         random_table: ``keypoint`` and ``grasp`` only: each episode's table gets a random tint
             (:func:`buds.sim.workcell.random_table_tint`), so a point model cannot find its object by the contrast
-            with one table's colour (unseen objects, docs/learning.md).
+            with one table's colour (unseen objects, docs/learning.md). ``None``: the task's choice for its
+            keypoint set (``TaskSpec.keypoint_random_table``; Jacket Zip), off for every other kind.
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
     jobs and this process writes their items in seed order. An episode whose worker died is rerun
@@ -85,11 +86,16 @@ class CollectConfig:
     workers: int = 1
     ray: str = ""
     actor: str = ""
-    random_table: bool = False
+    random_table: bool | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise UnknownNameError("collection kind", self.kind, KINDS)
+        if self.random_table is None:
+            from buds.sim.task import task_class
+
+            own = self.kind == "keypoint" and task_class(self.task).keypoint_random_table
+            object.__setattr__(self, "random_table", bool(own))
         if self.resume and self.overwrite:
             raise ConfigError("CollectConfig: resume and overwrite exclude each other; choose one")
         check_image_size(self.width, self.height)
