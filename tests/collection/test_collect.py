@@ -226,3 +226,14 @@ def test_random_table_default_is_the_tasks_choice_for_its_keypoint_set(tmp_path)
     assert resolved("marker_cap", "keypoint") is False
     assert resolved("jacket_zip", "keypoint", random_table=False) is False
     assert resolved("marker_cap", "grasp", random_table=True) is True
+
+
+def test_collect_cli_shows_a_bar_unless_no_progress(tmp_path, capsys):
+    from buds.cli.main import main
+
+    argv = ["collect", "--task", TASK, "--kind", "grasp", "--n", "1", "--size", "64x48"]
+    assert main([*argv, "--out", str(tmp_path / "a.hdf5")]) == 0
+    captured = capsys.readouterr()
+    assert "collect grasp marker_cap" in captured.err and "wrote 1 grasp items" in captured.out
+    assert main([*argv, "--out", str(tmp_path / "b.hdf5"), "--no-progress"]) == 0
+    assert "collect grasp" not in capsys.readouterr().err

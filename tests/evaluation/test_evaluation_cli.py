@@ -55,6 +55,18 @@ def test_eval_cli_json(models, capsys, method, max_steps):
     assert all(t["failure"] is not None for t in result["trials"])  # progress is always 0 on the bare table
 
 
+def test_eval_shows_a_bar_of_finished_trials_on_stderr_unless_no_progress(models, capsys):
+    argv = ["--method", "monolithic", "--models", str(models), "--max-steps", "2"]
+    check_shape(eval_json(capsys, *argv), "monolithic")  # stdout stays the JSON alone
+    assert main(["eval", "--task", TASK, "--trials", "2", "--width", "64", "--height", "48", *argv]) == 0
+    err = capsys.readouterr().err
+    assert "eval workcell monolithic" in err and "2/2" in err
+    assert (
+        main(["eval", "--task", TASK, "--trials", "2", "--width", "64", "--height", "48", "--no-progress", *argv]) == 0
+    )
+    assert "eval workcell" not in capsys.readouterr().err
+
+
 def test_loading_a_method_leaves_autograd_on(models):
     import torch
 

@@ -52,6 +52,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "model learns its object apart from the table's colour (default: the task's choice for its keypoint set, "
         "on for jacket_zip; off for every other set)",
     )
+    p.add_argument("--no-progress", action="store_true", help="no bar of collected items (on stderr)")
     p.add_argument(
         "--actor",
         default="",
@@ -83,6 +84,7 @@ def main(args: argparse.Namespace) -> int:
             ray=args.ray,
             actor=args.actor,
             random_table=args.random_table,
+            progress_bar=not args.no_progress,
         )
     )
     print(

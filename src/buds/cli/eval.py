@@ -49,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="f^r's decision threshold (default: the one stored in the restab checkpoint, chosen on validation)",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no bar of finished trials (on stderr)")
     p.add_argument("--out", type=new_file, default="", help="also write the JSON result to this file")
 
 
@@ -73,6 +74,7 @@ def main(args: argparse.Namespace) -> int:
         video=str(args.video or ""),
         video_camera=args.video_camera,
         restab_threshold=args.restab_threshold,
+        progress_bar=not args.no_progress,
     )
     result = run(config)
     text = json.dumps(result, indent=2)

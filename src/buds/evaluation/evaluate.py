@@ -66,6 +66,7 @@ class EvalConfig:
         video_camera: camera of the video.
         restab_threshold: f^r fires at this probability or above; ``None``: the classifier's own threshold
             (chosen on its validation episodes at training time).
+        progress_bar: a bar of finished trials on stderr.
     """
 
     task: str
@@ -83,6 +84,7 @@ class EvalConfig:
     video: str = ""
     video_camera: str = "side"
     restab_threshold: float | None = None
+    progress_bar: bool = True
 
     def __post_init__(self):
         check_method(self.method)
@@ -257,6 +259,8 @@ def run(config: EvalConfig) -> dict[str, Any]:
             workers=min(config.workers, len(jobs)),
             ray_address=config.ray,
             retries=0,
+            desc=f"eval {config.task} {config.method}",
+            progress=config.progress_bar,
         )
     except WorkerDiedError as exc:
         raise EvaluationError(

@@ -219,7 +219,8 @@ def _eval_units(config: ReproduceConfig, task: str) -> dict[str, dict]:
             seen.add(item.kind)
             row = item.row
             ev = EvalConfig(task=task, method=row.method, models=str(config.out / "models"), variant=row.variant,
-                            start=row.start, trials=1, workers=1, width=config.width, height=config.height)  # fmt: skip
+                            start=row.start, trials=1, workers=1, width=config.width, height=config.height,
+                            progress_bar=False)  # fmt: skip
             units[item.key] = {**profiled(lambda e=ev: evaluate(e)), "what": "1 trial"}
     finally:
         torch.set_num_threads(threads)

@@ -384,6 +384,7 @@ def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | 
                 width=config.width,
                 height=config.height,
                 video=video,
+                progress_bar=config.progress,
                 **_engine_fields(EvalConfig, config),
             )
         )
