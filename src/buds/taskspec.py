@@ -61,10 +61,11 @@ class TaskSpec:
             (``ImageTrainConfig.colour_augment``; ``""``: the preset's). A task whose target is told by its colour
             sets ``"paper"``: Pepper Grinder's next plate is the next colour in the order, and with colours drawn
             from the whole hue circle its f^k put 16 of 30 held-out points on another plate.
-        keypoint_random_table: the task's keypoint set is collected with a random table tint per episode
-            (``CollectConfig.random_table``, ``buds collect --random-table``), so f^k cannot find the object by its
-            contrast with one table's colour. Jacket Zip sets it: with one grey table its f^k put 0 of 9 first holds
-            on the unseen jackets in the region, with random tints 7 of 9 (docs/learning.md).
+        point_random_table: the task's keypoint and grasp sets are collected with a random table tint per episode
+            (``CollectConfig.random_table``, ``buds collect --random-table``), so f^k and f^g cannot find the object
+            by its contrast with one table's colour. Jacket Zip sets it: with one grey table its f^k put 0 of 9 first
+            holds on the unseen jackets in the region (7 of 9 with random tints), and its f^g lost the easy
+            jacket's slider by 394 px (5 px with random tints, coarse stage; docs/learning.md).
         keypoint_lr_schedule: the learning-rate schedule f^k trains with on this task (``TrainConfig.lr_schedule``;
             ``""``: the preset's). Pepper Grinder's f^k, on the paper's colour table, sets ``"cosine"``.
         acting_crops: extra image inputs of the quick preset's acting policy π^a (``PolicyTrainConfig.crops``,
@@ -93,7 +94,7 @@ class TaskSpec:
     keypoint_min_width: ClassVar[int] = 0
     keypoint_colour_augment: ClassVar[str] = ""
     keypoint_lr_schedule: ClassVar[str] = ""
-    keypoint_random_table: ClassVar[bool] = False
+    point_random_table: ClassVar[bool] = False
     acting_crops: ClassVar[tuple] = ()
     restab_point_crops: ClassVar[tuple] = ()
     actor_space: ClassVar[str] = "xyz"

@@ -215,14 +215,14 @@ def test_random_table_tints_each_episode_and_changes_nothing_else(tmp_path):
 
 
 def test_random_table_default_is_the_tasks_choice_for_its_keypoint_set(tmp_path):
-    """Unset, ``random_table`` follows ``TaskSpec.keypoint_random_table`` for keypoint sets only (Jacket Zip on,
-    Marker Cap off, every grasp set off); a value given wins."""
+    """Unset, ``random_table`` follows ``TaskSpec.point_random_table`` for keypoint and grasp sets only (Jacket
+    Zip on, Marker Cap off); a value given wins."""
 
     def resolved(task, kind, **kw):
         return CollectConfig(task=task, kind=kind, out=tmp_path / "x.hdf5", **kw).random_table
 
-    assert resolved("jacket_zip", "keypoint") is True
-    assert resolved("jacket_zip", "grasp") is False and resolved("jacket_zip", "acting") is False
+    assert resolved("jacket_zip", "keypoint") is True and resolved("jacket_zip", "grasp") is True
+    assert resolved("jacket_zip", "acting") is False and resolved("jacket_zip", "restab") is False
     assert resolved("marker_cap", "keypoint") is False
     assert resolved("jacket_zip", "keypoint", random_table=False) is False
     assert resolved("marker_cap", "grasp", random_table=True) is True

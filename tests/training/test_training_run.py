@@ -251,6 +251,7 @@ def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to
     image = np.zeros((96, 128, 3), np.uint8)
     uv = point.predict({"overhead_rgb": image}).px
     assert uv.shape == (2,) and np.isfinite(uv).all()
+    assert point.net.max_shift_px == pytest.approx(4.0 * 2**0.5)  # from the fine run's refine_jitter_px
     # At the stored size the coarse model already sees every pixel: no fine model.
     run(_config("keypoint", files, tmp_path / "plain", epochs=1, refine_crop=32))
     assert not (tmp_path / "plain" / "refine").exists()
@@ -280,6 +281,13 @@ def test_coarse_to_fine_adds_the_fine_peak_to_the_crop_origin_and_crops_repeat_t
     crop = crop_images(images, [origin], 8)[0]
     assert (crop[:, 0] == images[0, 26:34, 0]).all() and (crop[:, 2] == images[0, 26:34, 0]).all()  # edge repeated
     assert (crop[:, 5] == images[0, 26:34, 3]).all()
+    # A fine point beyond its training jitter (√2 · 2 px from the coarse one) is refused: the coarse one is kept.
+    near = RefinedPointNet(coarse, Fixed([4.0 + 1.5, 4.0 + 1.5]), jitter_px=2.0).predict(images)
+    assert np.allclose(near[0], origin + [5.5, 5.5])  # 2.0 px from the coarse point (2.2, 30.0)
+    far = RefinedPointNet(coarse, Fixed([4.0 + 4.0, 4.0]), jitter_px=2.0).predict(images)
+    assert np.allclose(far[0], [2.2, 30.0])
+    lost = RefinedPointNet(coarse, Fixed([np.nan, np.nan]), jitter_px=2.0).predict(images)
+    assert np.isnan(lost).all()  # no fine peak stays no point, for the runtime to refuse
 
 
 def test_weights_written_before_a_config_field_existed_still_load_and_an_edited_architecture_does_not():

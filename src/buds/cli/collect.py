@@ -49,8 +49,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="keypoint and grasp sets: a random table tint per episode (never grey, white or black), so a point "
-        "model learns its object apart from the table's colour (default: the task's choice for its keypoint set, "
-        "on for jacket_zip; off for every other set)",
+        "model learns its object apart from the table's colour (default: the task's choice for its keypoint "
+        "and grasp sets, on for jacket_zip; off for every other set)",
     )
     p.add_argument("--no-progress", action="store_true", help="no bar of collected items (on stderr)")
     p.add_argument(

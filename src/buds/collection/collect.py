@@ -62,7 +62,7 @@ class CollectConfig:
         random_table: ``keypoint`` and ``grasp`` only: each episode's table gets a random tint
             (:func:`buds.sim.workcell.random_table_tint`), so a point model cannot find its object by the contrast
             with one table's colour (unseen objects, docs/learning.md). ``None``: the task's choice for its
-            keypoint set (``TaskSpec.keypoint_random_table``; Jacket Zip), off for every other kind.
+            keypoint and grasp sets (``TaskSpec.point_random_table``; Jacket Zip), off for every other kind.
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
     jobs and this process writes their items in seed order. An episode whose worker died is rerun
@@ -94,7 +94,7 @@ class CollectConfig:
         if self.random_table is None:
             from buds.sim.task import task_class
 
-            own = self.kind == "keypoint" and task_class(self.task).keypoint_random_table
+            own = self.kind in ("keypoint", "grasp") and task_class(self.task).point_random_table
             object.__setattr__(self, "random_table", bool(own))
         if self.resume and self.overwrite:
             raise ConfigError("CollectConfig: resume and overwrite exclude each other; choose one")

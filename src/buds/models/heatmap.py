@@ -187,19 +187,30 @@ class RefinedPointNet:
     """Coarse to fine: ``coarse`` finds the point on the whole image (downscaled to its input), ``fine`` looks
     again at a crop of the full-resolution image centred there (its input size: the crop, no rescaling) and
     places the point to the image's own pixel. A point model is only as precise as the pixels it sees; this
-    sees the stored pixels where it matters at a fraction of the cost of a full-resolution network."""
+    sees the stored pixels where it matters at a fraction of the cost of a full-resolution network.
 
-    def __init__(self, coarse: KeypointHeatmapNet, fine: KeypointHeatmapNet):
+    ``jitter_px``: the fine model trained on crops whose centre missed the point by up to this many pixels per axis
+    (``KeypointTrainConfig.refine_jitter_px``). A fine point further than that from the coarse one (√2 · jitter)
+    is a correction it never learned: the coarse point is kept. On Jacket Zip's unseen easy jacket the fine grasp
+    stage moved every point 23–26 px off a coarse point 5 px from the slider (docs/learning.md); on the training
+    jackets it moved them 0.5–3.5 px. ``None``: every fine point is kept.
+    """
+
+    def __init__(self, coarse: KeypointHeatmapNet, fine: KeypointHeatmapNet, jitter_px: float | None = None):
         if fine.config.image_size[0] != fine.config.image_size[1]:
             raise ConfigError(f"the fine model's input must be square (a crop), not {fine.config.image_size}")
         self.coarse, self.fine = coarse, fine
         self.crop = int(fine.config.image_size[0])
+        self.max_shift_px = None if jitter_px is None else float(np.hypot(jitter_px, jitter_px))
 
     def predict(self, images: np.ndarray) -> np.ndarray:
         images = np.asarray(images)
         single = images.ndim == 3
         images = images[None] if single else images
-        uv = self.coarse.predict(images)
-        origins = crop_origins(uv, self.crop)
+        coarse = self.coarse.predict(images)
+        origins = crop_origins(coarse, self.crop)
         uv = self.fine.predict(crop_images(images, origins, self.crop)) + origins
+        if self.max_shift_px is not None:
+            beyond = np.linalg.norm(uv - coarse, axis=1) > self.max_shift_px  # NaN (no peak) is not beyond: kept
+            uv = np.where(beyond[:, None], coarse, uv)
         return uv[0] if single else uv

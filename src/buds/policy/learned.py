@@ -63,13 +63,16 @@ def load_checkpoint(path: str | os.PathLike, expected_class: type):
 
 def load_point_model(path: str | os.PathLike, camera: str) -> HeatmapPointModel:
     """f^k / f^g from a ``keypoint`` or ``grasp`` run folder; coarse to fine when it holds a ``refine/`` model
-    (:class:`~buds.models.heatmap.RefinedPointNet`)."""
+    (:class:`~buds.models.heatmap.RefinedPointNet`, keeping the coarse point where the fine one moved further than
+    its training jitter)."""
+    from buds.training.checkpoint import read_config
     from buds.training.keypoint import REFINE_FOLDER
 
     net = load_checkpoint(path, KeypointHeatmapNet)
     fine = Path(path) / REFINE_FOLDER
     if (fine / "config.json").exists():
-        net = RefinedPointNet(net, load_checkpoint(fine, KeypointHeatmapNet))
+        jitter = read_config(fine)["train"].get("refine_jitter_px")
+        net = RefinedPointNet(net, load_checkpoint(fine, KeypointHeatmapNet), jitter_px=jitter)
     return HeatmapPointModel(net, camera)
 
 

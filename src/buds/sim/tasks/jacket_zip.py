@@ -142,7 +142,9 @@ class JacketZip(Task):
     keypoint_variants = ("train", "train_dark_grey", "train_blue")  # the paper's three training jackets
     policy_cameras = ("overhead", "side")
     keypoint_min_width = 640  # 1.9 mm per overhead pixel; at 160x120 (7.4 mm) f^k's pin missed the slider
-    keypoint_random_table = True  # f^k learns the jacket apart from one grey table: 7 of 9 unseen first holds (0 of 9)
+    point_random_table = (
+        True  # f^k and f^g learn the jacket apart from one grey table (unseen jackets: docs/learning.md)
+    )
     variants = tuple(JACKETS)
     max_steps = 450
     demo_noise = 0.0  # 1 mm per step (0.1) spoiled all of 18 demos: the zipper jams; noise-free demos
