@@ -73,7 +73,19 @@ def test_sigkill_of_a_worker_counts_no_partial_result(tmp_path, fails_cleanly):
     killer = threading.Thread(target=kill_a_worker)
     killer.start()
     try:
-        argv = ["eval", "--task", "marker_cap", "--method", "oracle", "--trials", "4", "--workers", "2"]
+        # --no-progress: the bar of finished trials, drawn before the death, is not the error's one line
+        argv = [
+            "eval",
+            "--task",
+            "marker_cap",
+            "--method",
+            "oracle",
+            "--trials",
+            "4",
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
         fails_cleanly(*argv, "--width", "32", "--height", "24", "--out", out, expect=("worker process died",))
     finally:
         killer.join()

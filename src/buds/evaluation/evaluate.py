@@ -247,11 +247,13 @@ def run(config: EvalConfig) -> dict[str, Any]:
 
     seeds = eval_seeds(config.trials, config.seed_offset)
     jobs = [(s, bool(config.video) and i == 0) for i, s in enumerate(seeds)]
-    if config.workers > 1 or config.ray:
-        # Fail fast on a bad task, variant or models folder, before starting processes or Ray tasks.
-        load_method(config.method, config.models, config.make_task())
     threads = torch.get_num_threads()
     try:
+        # Fail fast on a bad task, variant or models folder, before the bar, worker processes or Ray tasks start.
+        if config.workers > 1 or config.ray:
+            load_method(config.method, config.models, config.make_task())
+        else:  # this process runs the trials: build its worker now (the first trial reuses it)
+            process_state(("eval", config), functools.partial(_build_worker, config))
         # A killed worker is not rerun: the evaluation stops with no result (see the module docstring).
         outcomes = run_jobs(
             functools.partial(_trial_job, config),
