@@ -1,7 +1,8 @@
 """Keypoint models on held-out seeds: median pixel and world error and in-region rate of a trained f^k or f^g.
 
 Collects a held-out keypoint (or grasp) set from seeds the training never used (``buds.seeds`` block
-``keypoint_heldout``), runs the trained model on it and prints one JSON object. Usage::
+``keypoint_heldout``) in the plain scene of the closed-loop trials (``--random-colours``: a
+training set's random colours), runs the trained model on it and prints one JSON object. Usage::
 
     python benchmarks/bench_keypoint.py --task marker_cap --model runs/reproduce/models/marker_cap/keypoint
     python benchmarks/bench_keypoint.py --task marker_cap --kind grasp --model runs/reproduce/models/marker_cap/grasp
@@ -34,6 +35,12 @@ def main() -> None:
     p.add_argument("--kind", default="keypoint", choices=("keypoint", "grasp"))
     p.add_argument("--n", type=int, default=30, help="held-out images")
     p.add_argument("--variant", default="train")
+    p.add_argument(
+        "--random-colours",
+        choices=("none", "table", "all"),
+        default="none",
+        help="random colours as in a training set (default none: the plain scene the closed-loop trials see)",
+    )
     source = p.add_mutually_exclusive_group()
     source.add_argument("--data", type=Path, help="an existing held-out set (default: collect one)")
     source.add_argument("--save", type=Path, help="keep the collected held-out set at this path (default: deleted)")
@@ -54,6 +61,7 @@ def main() -> None:
                     n=args.n,
                     variant=args.variant,
                     seed=COLLECT_SEED_BASE["keypoint_heldout"],
+                    random_colours=args.random_colours.replace("none", ""),
                     progress_bar=False,
                 )
             )

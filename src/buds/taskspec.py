@@ -17,6 +17,9 @@ from buds.errors import ConfigError, UnknownNameError
 R_DOWN = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # TCP z pointing down, x along world x
 # The pads reach 12 mm below the TCP: a top-down grasp lower than this would press them into the table.
 MIN_TOPDOWN_GRASP_Z_M = 0.014
+# Random colours of a keypoint or grasp set (CollectConfig.random_colours): none, the table's, the table's and the
+# task's own parts' (Task.tinted_parts).
+RANDOM_COLOURS = ("", "table", "all")
 
 
 Figure = tuple[float, float]  # success %, its std
@@ -61,9 +64,10 @@ class TaskSpec:
             (``ImageTrainConfig.colour_augment``; ``""``: the preset's). A task whose target is told by its colour
             sets ``"paper"``: Pepper Grinder's next plate is the next colour in the order, and with colours drawn
             from the whole hue circle its f^k put 16 of 30 held-out points on another plate.
-        point_random_table: the task's keypoint and grasp sets are collected with a random table tint per episode
-            (``CollectConfig.random_table``, ``buds collect --random-table``), so f^k and f^g cannot find the object
-            by its contrast with one table's colour. Jacket Zip sets it: with one grey table its f^k put 0 of 9 first
+        point_random_colours: the random colours the task's keypoint and grasp sets are collected with, one of
+            :data:`RANDOM_COLOURS` (``CollectConfig.random_colours``, ``buds collect --random-colours``): ``"table"``
+            a table tint per episode, ``"all"`` also colours for the task's ``tinted_parts``, ``""`` none; so f^k
+            and f^g cannot find the object by one table's (or one object's) colour. Jacket Zip sets it: with one grey table its f^k put 0 of 9 first
             holds on the unseen jackets in the region (7 of 9 with random tints), and its f^g lost the easy
             jacket's slider by 394 px (5 px with random tints, coarse stage; docs/learning.md).
         keypoint_lr_schedule: the learning-rate schedule f^k trains with on this task (``TrainConfig.lr_schedule``;
@@ -94,7 +98,7 @@ class TaskSpec:
     keypoint_min_width: ClassVar[int] = 0
     keypoint_colour_augment: ClassVar[str] = ""
     keypoint_lr_schedule: ClassVar[str] = ""
-    point_random_table: ClassVar[bool] = False
+    point_random_colours: ClassVar[str] = ""
     acting_crops: ClassVar[tuple] = ()
     restab_point_crops: ClassVar[tuple] = ()
     actor_space: ClassVar[str] = "xyz"

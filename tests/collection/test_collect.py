@@ -9,6 +9,7 @@ from buds.data.keypoints import read_keypoint_set
 from buds.data.restab import read_restab_set
 from buds.data.validate import validate
 from buds.errors import ConfigError, UnknownNameError
+from buds.sim.workcell import OWN_COLOUR_SHARE, random_table_tint
 
 pytestmark = pytest.mark.slow
 TASK = "marker_cap"
@@ -190,42 +191,57 @@ def test_the_actor_of_restab_rollouts_is_loaded_from_a_pi_a_run_folder(tmp_path)
     assert action.shape == (3,) and np.all(np.isfinite(action))
 
 
-def test_random_table_tints_each_episode_and_changes_nothing_else(tmp_path):
-    """``random_table``: the same seeds give the same labels and geometry; the table's pixels take another colour
-    per episode, never a neutral one; a resume must keep the setting; other kinds refuse it."""
+def _table_colours(ks) -> dict[int, np.ndarray]:
+    corner = (slice(30, 40), slice(150, 170))  # the table's front left, which nothing covers
+    colours = ks.images[:, corner[0], corner[1]].reshape(len(ks), -1, 3).mean(1)
+    return {int(s): c for s, c in zip(ks.seeds, colours, strict=True)}
+
+
+def test_random_colours_tint_each_episode_and_change_nothing_else(tmp_path):
+    """``random_colours``: the same seeds give the same labels and geometry; with ``"table"`` the table's pixels
+    take another colour every episode, never a neutral one; with ``"all"`` a third of the episodes keep its own;
+    a resume must keep the setting; other kinds refuse it."""
     plain = read_keypoint_set(_collect(tmp_path, "keypoint", 6))
+    plain_colour = np.array(list(_table_colours(plain).values()))
+    assert np.allclose(plain_colour, plain_colour[0], atol=2)  # one table colour
     out = tmp_path / "tinted.hdf5"
-    run(CollectConfig(task=TASK, kind="keypoint", out=out, n=6, random_table=True, progress_bar=False))
+    run(CollectConfig(task=TASK, kind="keypoint", out=out, n=6, random_colours="table", progress_bar=False))
     assert validate(out) == []
     tinted = read_keypoint_set(out)
     np.testing.assert_array_equal(tinted.keypoints, plain.keypoints)
     np.testing.assert_array_equal(tinted.depth, plain.depth)
-    corner = (slice(30, 40), slice(150, 170))  # the table's front left, which nothing covers
-    plain_colour = plain.images[:, corner[0], corner[1]].reshape(len(plain), -1, 3).mean(1)
-    tinted_colour = tinted.images[:, corner[0], corner[1]].reshape(len(tinted), -1, 3).mean(1)
-    assert np.allclose(plain_colour, plain_colour[0], atol=2)  # one table colour
-    by_episode = {int(e): c for e, c in zip(tinted.episodes, tinted_colour, strict=True)}
-    assert len(by_episode) >= 2 and len({tuple(np.round(c)) for c in by_episode.values()}) == len(by_episode)
-    for c in by_episode.values():
+    by_seed = _table_colours(tinted)
+    assert len(by_seed) >= 2 and len({tuple(np.round(c)) for c in by_seed.values()}) == len(by_seed)
+    for c in by_seed.values():
         assert np.abs(c - plain_colour[0]).max() > 5 and c.max() - c.min() > 10, c  # another colour, not grey
-    with pytest.raises(ConfigError, match="random_table"):
+    every = tmp_path / "all.hdf5"
+    first = 10_003  # seeds 10003 (tinted) and 10004 (its own table) under OWN_COLOUR_SHARE
+    run(CollectConfig(task=TASK, kind="keypoint", out=every, n=6, seed=first, random_colours="all", progress_bar=False))
+    by_seed = _table_colours(read_keypoint_set(every))
+    own = {s for s in by_seed if random_table_tint(s, OWN_COLOUR_SHARE) is None}
+    assert own and own < set(by_seed), (own, sorted(by_seed))  # both kinds among these seeds
+    for s, c in by_seed.items():
+        assert (np.abs(c - plain_colour[0]).max() <= 2) == (s in own), (s, c)
+    with pytest.raises(ConfigError, match="random_colours"):
         run(CollectConfig(task=TASK, kind="keypoint", out=out, n=8, resume=True, progress_bar=False))
     with pytest.raises(ConfigError, match="keypoint and grasp"):
-        CollectConfig(task=TASK, kind="acting", out=tmp_path / "a.hdf5", random_table=True)
+        CollectConfig(task=TASK, kind="acting", out=tmp_path / "a.hdf5", random_colours="table")
+    with pytest.raises(ConfigError, match="choose one of '', 'table', 'all'"):
+        CollectConfig(task=TASK, kind="keypoint", out=tmp_path / "k.hdf5", random_colours="yes")
 
 
-def test_random_table_default_is_the_tasks_choice_for_its_keypoint_set(tmp_path):
-    """Unset, ``random_table`` follows ``TaskSpec.point_random_table`` for keypoint and grasp sets only (Jacket
-    Zip on, Marker Cap off); a value given wins."""
+def test_random_colours_default_is_the_tasks_choice_for_its_keypoint_set(tmp_path):
+    """Unset, ``random_colours`` follows ``TaskSpec.point_random_colours`` for keypoint and grasp sets only (Jacket
+    Zip ``"table"``, Marker Cap none); a value given wins."""
 
     def resolved(task, kind, **kw):
-        return CollectConfig(task=task, kind=kind, out=tmp_path / "x.hdf5", **kw).random_table
+        return CollectConfig(task=task, kind=kind, out=tmp_path / "x.hdf5", **kw).random_colours
 
-    assert resolved("jacket_zip", "keypoint") is True and resolved("jacket_zip", "grasp") is True
-    assert resolved("jacket_zip", "acting") is False and resolved("jacket_zip", "restab") is False
-    assert resolved("marker_cap", "keypoint") is False
-    assert resolved("jacket_zip", "keypoint", random_table=False) is False
-    assert resolved("marker_cap", "grasp", random_table=True) is True
+    assert resolved("jacket_zip", "keypoint") == "table" and resolved("jacket_zip", "grasp") == "table"
+    assert resolved("jacket_zip", "acting") == "" and resolved("jacket_zip", "restab") == ""
+    assert resolved("marker_cap", "keypoint") == ""
+    assert resolved("jacket_zip", "keypoint", random_colours="") == ""
+    assert resolved("marker_cap", "grasp", random_colours="all") == "all"
 
 
 def test_collect_cli_shows_a_bar_unless_no_progress(tmp_path, capsys):
@@ -237,3 +253,33 @@ def test_collect_cli_shows_a_bar_unless_no_progress(tmp_path, capsys):
     assert "collect grasp marker_cap" in captured.err and "wrote 1 grasp items" in captured.out
     assert main([*argv, "--out", str(tmp_path / "b.hdf5"), "--no-progress"]) == 0
     assert "collect grasp" not in capsys.readouterr().err
+
+
+def test_a_set_from_before_random_colours_resumes_as_table_tints(tmp_path):
+    """A file written before ``random_colours`` stored ``random_table`` (table tints): it resumes with
+    ``"table"``, and resuming it with ``"all"`` (part colours too) is refused, the file left as it was."""
+    import json
+
+    import h5py
+
+    from buds import keys
+
+    out = tmp_path / "old.hdf5"
+    run(CollectConfig(task=TASK, kind="keypoint", out=out, n=2, random_colours="table", progress_bar=False))
+    with h5py.File(out, "a") as f:
+        meta = json.loads(f[keys.DATA].attrs[keys.ENV_ARGS])
+        del meta["random_colours"]
+        meta["random_table"] = True
+        f[keys.DATA].attrs[keys.ENV_ARGS] = json.dumps(meta)
+    before = out.read_bytes()
+    with pytest.raises(ConfigError, match="random_colours 'table' in the file, 'all' now"):
+        run(
+            CollectConfig(
+                task=TASK, kind="keypoint", out=out, n=4, random_colours="all", resume=True, progress_bar=False
+            )
+        )
+    assert out.read_bytes() == before
+    run(
+        CollectConfig(task=TASK, kind="keypoint", out=out, n=4, random_colours="table", resume=True, progress_bar=False)
+    )
+    assert len(read_keypoint_set(out)) == 4

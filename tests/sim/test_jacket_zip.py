@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import buds  # noqa: F401  (registers the environments)
+from buds.errors import ConfigError
 from buds.runtime.roles import Roles
 from buds.runtime.scripted import run_scripted_episode
 from buds.sim.arms import SimArms
@@ -206,3 +207,64 @@ def test_keypoints_seen_through_an_arm_are_moved_down_to_the_cloth():
     np.testing.assert_array_equal(robot._seen_point(target, "stabilizer"), target)  # oracle points pass
     grasp = first.actor_grasp_world
     np.testing.assert_allclose(env.task.grasp_point_from_surface(grasp, "actor"), grasp, atol=1e-3)
+
+
+def test_part_tints_keep_away_from_the_unseen_jackets_and_from_each_other():
+    """Point sets recolour the slider and the cloth (``tinted_parts``), each group a draw of its own: a third keep
+    their own colour, the rest are never grey, white or black, never near an unseen jacket's cloth or slider nor
+    near the other group's tint, and the draw is the seed's."""
+    from buds.sim.workcell import PART_TINT_MIN_DISTANCE, random_part_tints, random_table_tint
+
+    task = JacketZip("train")
+    unseen = np.array(task.unseen_colours())
+    assert {tuple(c) for c in unseen} == {JACKETS[v].rgba for v in ("easy", "hard")} | {
+        JACKETS[v].slider_rgba for v in ("easy", "hard")
+    }
+    draws = [random_part_tints(seed, len(task.tinted_parts), unseen) for seed in range(300)]
+    for group in range(len(task.tinted_parts)):
+        own = sum(d[group] is None for d in draws)
+        assert 70 <= own <= 130, own  # a third of 300
+        tints = np.array([d[group] for d in draws if d[group] is not None])
+        assert np.linalg.norm(unseen[None] - tints[:, None], axis=2).min() >= PART_TINT_MIN_DISTANCE
+        assert (tints.max(1) - tints.min(1) > 0.1).all()  # saturated: no grey, white or black
+        assert len({tuple(np.round(t, 3)) for t in tints}) == len(tints)
+    both = [(a, b) for a, b in draws if a is not None and b is not None]
+    assert both and min(np.linalg.norm(a - b) for a, b in both) >= PART_TINT_MIN_DISTANCE
+    for seed in (2, 17):  # the seed's draw, again
+        again = random_part_tints(seed, 2, unseen)
+        for a, b in zip(draws[seed], again, strict=True):
+            assert (a is None and b is None) or np.array_equal(a, b)
+    tables = [random_table_tint(seed, own_share=1 / 3) for seed in range(300)]
+    assert 70 <= sum(t is None for t in tables) <= 130  # "all": the table of the trials in a third
+    assert all(random_table_tint(seed) is not None for seed in range(300))  # "table": always tinted
+
+
+def test_part_tints_give_up_with_a_clear_error_when_every_colour_is_excluded():
+    from buds.sim.workcell import random_part_tints
+
+    grid = np.stack(np.meshgrid(*[np.linspace(0, 1, 5)] * 3), -1).reshape(-1, 3)  # 0.25 apart: nothing is 0.4 away
+    seed = next(s for s in range(10) if random_part_tints(s, 1)[0] is not None)
+    with pytest.raises(ConfigError, match="no colour"):
+        random_part_tints(seed, 1, grid)
+
+
+def test_tint_parts_recolours_slider_and_cloth_only_and_restores_them():
+    env = _env()
+    try:
+        slider = [env.model.geom(g).id for g in JacketZip.tinted_parts[0]]
+        before, cloth_before = env.model.geom_rgba.copy(), env.model.flex_rgba.copy()
+        env.tint_parts([np.array([0.1, 0.9, 0.3]), np.array([0.9, 0.2, 0.8])])
+        np.testing.assert_allclose(env.model.geom_rgba[slider, :3], [[0.1, 0.9, 0.3]] * 2)
+        np.testing.assert_allclose(env.model.flex_rgba[0, :3], [0.9, 0.2, 0.8])
+        others = np.setdiff1d(np.arange(env.model.ngeom), slider)
+        np.testing.assert_array_equal(env.model.geom_rgba[others], before[others])
+        env.tint_parts([None, np.array([0.2, 0.2, 0.9])])
+        np.testing.assert_array_equal(env.model.geom_rgba, before)
+        env.tint_parts(None)
+        np.testing.assert_array_equal(env.model.flex_rgba, cloth_before)
+        np.testing.assert_allclose(before[slider, :3], [JACKETS["train"].slider_rgba] * 2, atol=1e-6)
+        np.testing.assert_allclose(cloth_before[0, :3], JACKETS["train"].rgba, atol=1e-6)
+        with pytest.raises(ConfigError, match="1 tints for 2 groups"):
+            env.tint_parts([None])
+    finally:
+        env.close()

@@ -45,12 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "cluster, see docs/cluster.md); needs pip install 'buds[cluster]'; --workers is then ignored",
     )
     p.add_argument(
-        "--random-table",
-        action=argparse.BooleanOptionalAction,
+        "--random-colours",
+        choices=("none", "table", "all"),
         default=None,
-        help="keypoint and grasp sets: a random table tint per episode (never grey, white or black), so a point "
-        "model learns its object apart from the table's colour (default: the task's choice for its keypoint "
-        "and grasp sets, on for jacket_zip; off for every other set)",
+        help="keypoint and grasp sets: table, a random table tint per episode (never grey, white or black); "
+        "all, also random colours for the task's own parts (jacket_zip: slider and cloth, never an unseen "
+        "jacket's), a third of each their own; so a point model does not learn its object by one colour "
+        "(default: the task's choice for its keypoint and grasp sets, table for jacket_zip; none otherwise)",
     )
     p.add_argument("--no-progress", action="store_true", help="no bar of collected items (on stderr)")
     p.add_argument(
@@ -83,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             ray=args.ray,
             actor=args.actor,
-            random_table=args.random_table,
+            random_colours=None if args.random_colours is None else args.random_colours.replace("none", ""),
             progress_bar=not args.no_progress,
         )
     )

@@ -29,6 +29,7 @@ from buds.collection.episode import Item, episode_plan, record_episode
 from buds.errors import ConfigError, UnknownNameError
 from buds.seeds import COLLECT_SEED_BASE, EVAL_SEED_BASE
 from buds.sim.env import BudsEnv, check_image_size  # noqa: F401  (BudsEnv: tests patch collect.BudsEnv.reset)
+from buds.taskspec import RANDOM_COLOURS
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
 DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
@@ -59,10 +60,13 @@ class CollectConfig:
             the oracle still holding, restabilizing (one restabilize late) and labelling. f^r then sees the frames
             of the policy it runs beside (DAgger-style); ``--resume`` into a copy of a scripted set adds them to
             it (from its last seed, which a resume always redoes).
-        random_table: ``keypoint`` and ``grasp`` only: each episode's table gets a random tint
-            (:func:`buds.sim.workcell.random_table_tint`), so a point model cannot find its object by the contrast
-            with one table's colour (unseen objects, docs/learning.md). ``None``: the task's choice for its
-            keypoint and grasp sets (``TaskSpec.point_random_table``; Jacket Zip), off for every other kind.
+        random_colours: ``keypoint`` and ``grasp`` only, one of :data:`RANDOM_COLOURS`: ``"table"``, each
+            episode's table takes a random tint (:func:`buds.sim.workcell.random_table_tint`), so a point model
+            cannot find its object by its contrast with one table; ``"all"``, the table and each group of the
+            task's ``tinted_parts`` (Jacket Zip's slider and cloth) take random colours away from the task's
+            unseen objects' (:func:`buds.sim.workcell.random_part_tints`), a third of each their own; ``""``: none.
+            ``None``: the task's choice for its keypoint and grasp sets (``TaskSpec.point_random_colours``;
+            Jacket Zip ``"table"``), ``""`` for every other kind (docs/learning.md, unseen objects).
 
     Every choice of ``workers`` and ``ray`` writes the same file for the same settings: episodes are independent
     jobs and this process writes their items in seed order. An episode whose worker died is rerun
@@ -86,16 +90,20 @@ class CollectConfig:
     workers: int = 1
     ray: str = ""
     actor: str = ""
-    random_table: bool | None = None
+    random_colours: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise UnknownNameError("collection kind", self.kind, KINDS)
-        if self.random_table is None:
+        if self.random_colours is None:
             from buds.sim.task import task_class
 
-            own = self.kind in ("keypoint", "grasp") and task_class(self.task).point_random_table
-            object.__setattr__(self, "random_table", bool(own))
+            own = task_class(self.task).point_random_colours if self.kind in ("keypoint", "grasp") else ""
+            object.__setattr__(self, "random_colours", own)
+        if self.random_colours not in RANDOM_COLOURS:
+            raise ConfigError(
+                f"random_colours={self.random_colours!r}; choose one of {', '.join(map(repr, RANDOM_COLOURS))}"
+            )
         if self.resume and self.overwrite:
             raise ConfigError("CollectConfig: resume and overwrite exclude each other; choose one")
         check_image_size(self.width, self.height)
@@ -109,10 +117,10 @@ class CollectConfig:
             raise ConfigError(f"CollectConfig.workers={self.workers} must be ≥ 1")
         if self.actor and self.kind != "restab":
             raise ConfigError(f"CollectConfig.actor applies to restab rollouts only, not to {self.kind!r} data")
-        if self.random_table and self.kind not in ("keypoint", "grasp"):
+        if self.random_colours and self.kind not in ("keypoint", "grasp"):
             raise ConfigError(
-                f"random_table (--random-table) tints the table of keypoint and grasp sets only, not of {self.kind!r} "
-                "data; drop it"
+                f"random_colours={self.random_colours!r} (--random-colours) recolours keypoint and grasp sets only, "
+                f"not {self.kind!r} data; drop it"
             )
         if self.actor and not (Path(self.actor) / "config.json").exists():
             raise ConfigError(f"CollectConfig.actor={self.actor!r}: no π^a run folder there (config.json missing)")
@@ -231,7 +239,7 @@ def _summary(config: CollectConfig, out: Path, made: int, already: int, episodes
 _ITEM = {"keypoint": (keys.SAMPLE_PREFIX, keys.SEED), "grasp": (keys.SAMPLE_PREFIX, keys.SEED)}
 _ITEM["restab"] = (keys.EPISODE_PREFIX, keys.EPISODE)
 _ITEM.update({k: (keys.DEMO_PREFIX, "seed") for k in ("acting", "stabilizer", "bimanual")})
-_SAME = ("task", "kind", "variant", "start", "image_size", "random_table")  # settings a resumed file must share
+_SAME = ("task", "kind", "variant", "start", "image_size", "random_colours")  # settings a resumed file must share
 
 
 def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
@@ -255,7 +263,8 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
             stored = json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
         except (TypeError, ValueError):
             stored = {}
-    stored = {"random_table": False, **stored}  # files from before random_table had none
+    # Files from before random_colours stored random_table (table tints: "table") or nothing.
+    stored = {"random_colours": "table" if stored.get("random_table") else "", **stored}
     different = {k: (stored.get(k), meta[k]) for k in _SAME if stored.get(k) != meta[k]}
     if different:
         detail = ", ".join(f"{k} {a!r} in the file, {b!r} now" for k, (a, b) in different.items())

@@ -25,7 +25,7 @@ from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
 from buds.sim.scripted import ActorExpert
-from buds.sim.workcell import random_table_tint
+from buds.sim.workcell import OWN_COLOUR_SHARE, random_part_tints, random_table_tint
 
 RESTAB_FRAMES = 100  # per rollout, as the paper
 AFTER_HOLD_FRAMES = 11  # of them the first 0s of each acting segment (after each hold), hard negatives for f^r
@@ -93,7 +93,7 @@ def episode_plan(config) -> EpisodePlan:
         "image_size": [config.width, config.height],
         "control_hz": 10,
         "kind": config.kind,
-        "random_table": config.random_table,
+        "random_colours": config.random_colours,
     }
     return EpisodePlan(tuple(record_cameras), tuple(obs_cameras), tuple(variants), float(noise), meta)
 
@@ -128,8 +128,11 @@ def record_episode(config, job: tuple[int, int]) -> list[Item]:
     state: _Envs = process_state(("collect", config), lambda: _Envs(config))
     plan = state.plan
     env = state.envs[plan.variants[index % len(plan.variants)]]
-    if config.random_table:  # before the reset, whose observation renders
-        env.tint_table(random_table_tint(seed))
+    if config.random_colours:  # before the reset, whose observation renders
+        every = config.random_colours == "all"
+        env.tint_table(random_table_tint(seed, own_share=OWN_COLOUR_SHARE if every else 0.0))
+        if every:
+            env.tint_parts(random_part_tints(seed, len(env.task.tinted_parts), env.task.unseen_colours()))
     obs, info = env.reset(seed=seed)
     robot = SimRobot(env, obs)
     expert = env.task.make_actor_expert(np.random.default_rng(seed + 7919), noise=plan.noise)

@@ -130,6 +130,7 @@ class BudsEnv(gym.Env):
         self.model = mujoco.MjModel.from_xml_string(workcell.build_xml(task_xml))
         self.data = mujoco.MjData(self.model)
         self.task.bind(self.model)
+        self._part_rgba = None  # per group of the task's tinted_parts: (colour table, row, own colour), on first use
         # Every camera can be rendered on demand (render_camera); observations render only ``cameras``.
         self.renderer = CameraRenderer(self.model, self.width, self.height, CAMERAS)
         # The keypoint camera may render larger (Task.keypoint_min_width): its own renderer at that size.
@@ -262,6 +263,27 @@ class BudsEnv(gym.Env):
         Only the appearance changes; physics does not read it."""
         material = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_MATERIAL, "table")
         self.model.mat_rgba[material, :3] = (1.0, 1.0, 1.0) if rgb is None else np.clip(rgb, 0.0, 1.0)
+
+    def tint_parts(self, tints: list[np.ndarray | None] | None) -> None:
+        """Colour each group of the task's ``tinted_parts`` (geoms or flexes) with its entry of ``tints`` (RGB (3,)
+        in [0, 1]; ``None``, or ``tints`` ``None``: its own colour) in every later image. Only the appearance
+        changes; physics does not read it."""
+        if self._part_rgba is None:
+            self._part_rgba = [[self._part(name) for name in group] for group in self.task.tinted_parts]
+        tints = [None] * len(self._part_rgba) if tints is None else tints
+        if len(tints) != len(self._part_rgba):
+            raise ConfigError(f"tint_parts: {len(tints)} tints for {len(self._part_rgba)} groups of tinted parts")
+        for group, rgb in zip(self._part_rgba, tints, strict=True):
+            for table, index, own in group:
+                table[index, :3] = own if rgb is None else np.clip(rgb, 0.0, 1.0)
+
+    def _part(self, name: str) -> tuple[np.ndarray, int, np.ndarray]:
+        """(colour table, row, own colour) of a geom or flex named ``name``."""
+        for kind, table in ((mujoco.mjtObj.mjOBJ_GEOM, self.model.geom_rgba), (mujoco.mjtObj.mjOBJ_FLEX, self.model.flex_rgba)):  # fmt: skip
+            index = mujoco.mj_name2id(self.model, kind, name)
+            if index >= 0:
+                return table, index, table[index, :3].copy()
+        raise ConfigError(f"{type(self.task).__name__}.tinted_parts names {name!r}, which is no geom or flex")
 
     def camera(self, name: str) -> CameraInfo:
         """Calibration (``K``, ``T_world_cam``, ``width``, ``height``) of a camera at the current state."""

@@ -98,10 +98,20 @@ class Task(TaskSpec, abc.ABC):
             smoke test over every task checks it.
         demo_noise: the scripted actor's noise when it records acting demonstrations (fraction of each phase's
             speed; the clean action is the label, DART-style), chosen per task so the demos still succeed.
+        tinted_parts: groups of geoms or flexes that point sets with random tints (``CollectConfig.random_colours`` ``"all"``)
+            recolour per episode, one drawn colour a group, away from :meth:`unseen_colours`
+            (:func:`buds.sim.workcell.random_part_tints`; Jacket Zip: its slider and its cloth, whose colours the
+            unseen jackets change); ``()``: none.
     """
 
     max_step_motion_m: ClassVar[float] = 0.05  # the arms' own limit per step: nothing they push moves faster
     demo_noise: ClassVar[float] = 0.0
+    tinted_parts: ClassVar[tuple[tuple[str, ...], ...]] = ()
+
+    def unseen_colours(self) -> list[tuple[float, float, float]]:
+        """RGB colours of the task's unseen (out-of-distribution) objects, which no random part tint may come near
+        (:func:`buds.sim.workcell.random_part_tints`); default: none."""
+        return []
 
     # --- model -------------------------------------------------------------------------------------------
     @abc.abstractmethod

@@ -35,6 +35,9 @@ WORKSPACE_HIGH = np.array([0.5, 0.9, 0.75])
 CAMERA_FOVY_DEG = {"overhead": 40.0, "side": 55.0, "wrist": 75.0}
 SIDE_POS = np.array([0.0, 1.25, 0.7])  # the side camera, in front of the table, looking back at the arms
 TABLE_TINT_SEED_OFFSET = 10_000_019  # random_table_tint draws from seed + this, apart from the episode's other draws
+PART_TINT_SEED_OFFSET = 20_000_033  # random_part_tints', apart from the table's
+OWN_COLOUR_SHARE = 1 / 3  # --random-colours all: share of episodes whose table (or one group of parts) keeps its own
+PART_TINT_MIN_DISTANCE = 0.4  # RGB distance (0-1 scale) a part tint keeps from every unseen colour
 SIDE_TARGET = np.array([0.0, 0.42, 0.12])  # the point at its image centre (TaskXml.side_view moves both)
 
 
@@ -74,18 +77,57 @@ class TaskXml:
             raise ConfigError(f"TaskXml.side_view distance {self.side_view[1]} m; allowed: 0.1 .. 2.0")
 
 
-def random_table_tint(seed: int) -> np.ndarray:
+def random_table_tint(seed: int, own_share: float = 0.0) -> np.ndarray | None:
     """An RGB tint (3,) of the table, drawn from ``seed``: hue anywhere, saturation 0.35–1, value 0.25–0.95,
-    multiplied with the table's own colour (:meth:`buds.sim.env.BudsEnv.tint_table`).
+    multiplied with the table's own colour (:meth:`buds.sim.env.BudsEnv.tint_table`); ``None`` (its own colour,
+    the one the closed-loop trials see) in ``own_share`` of the episodes (``buds collect --random-colours all``:
+    :data:`OWN_COLOUR_SHARE`).
 
-    For point-model sets (``buds collect --random-table``): the object must be told apart from any ground, not
+    For point-model sets (``buds collect --random-colours table``): the object must be told apart from any ground, not
     from this table's tan. The tinted table is never a neutral grey, white or black (saturation ≥ 0.18, value
     0.16–0.74), so the colours of Jacket Zip's unseen jackets (grey and black) are not among them.
     """
     import colorsys
 
     rng = np.random.default_rng(seed + TABLE_TINT_SEED_OFFSET)
+    if own_share > 0 and rng.uniform() < own_share:  # drawn only then: without, the tints of earlier sets
+        return None
     return np.array(colorsys.hsv_to_rgb(rng.uniform(0, 1), rng.uniform(0.35, 1.0), rng.uniform(0.25, 0.95)))
+
+
+def random_part_tints(seed: int, groups: int, avoid: list | tuple = ()) -> list[np.ndarray | None]:
+    """An RGB colour (3,) for each of a task's ``groups`` of ``tinted_parts``, drawn from ``seed``; ``None``
+    (the group's own colour) in :data:`OWN_COLOUR_SHARE` of the episodes, a draw of its own per group.
+
+    Hue anywhere, saturation 0.35–1, value 0.35–0.95: never grey, white or black. A draw within
+    :data:`PART_TINT_MIN_DISTANCE` of a colour in ``avoid`` (the task's unseen objects, ``Task.unseen_colours``)
+    or of an earlier group's tint is drawn again: no unseen colour enters a training set, and two parts never
+    take one colour.
+
+    Raises:
+        ConfigError: ``avoid`` leaves no colour (after 1000 draws).
+    """
+    import colorsys
+
+    rng = np.random.default_rng(seed + PART_TINT_SEED_OFFSET)
+    taken = list(np.asarray(avoid, dtype=float).reshape(-1, 3))
+    tints: list[np.ndarray | None] = []
+    for _ in range(groups):
+        if rng.uniform() < OWN_COLOUR_SHARE:
+            tints.append(None)
+            continue
+        for _ in range(1000):
+            rgb = np.array(colorsys.hsv_to_rgb(rng.uniform(0, 1), rng.uniform(0.35, 1.0), rng.uniform(0.35, 0.95)))
+            if not taken or np.linalg.norm(np.asarray(taken) - rgb, axis=1).min() >= PART_TINT_MIN_DISTANCE:
+                break
+        else:
+            raise ConfigError(
+                f"random_part_tints: no colour at least {PART_TINT_MIN_DISTANCE} from every one of "
+                f"{np.round(taken, 3).tolist()}"
+            )
+        tints.append(rgb)
+        taken.append(rgb)
+    return tints
 
 
 def base_pose(arm: str) -> tuple[np.ndarray, np.ndarray]:

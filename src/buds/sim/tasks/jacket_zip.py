@@ -142,9 +142,11 @@ class JacketZip(Task):
     keypoint_variants = ("train", "train_dark_grey", "train_blue")  # the paper's three training jackets
     policy_cameras = ("overhead", "side")
     keypoint_min_width = 640  # 1.9 mm per overhead pixel; at 160x120 (7.4 mm) f^k's pin missed the slider
-    point_random_table = (
-        True  # f^k and f^g learn the jacket apart from one grey table (unseen jackets: docs/learning.md)
-    )
+    point_random_colours = "table"  # f^k and f^g learn the jacket apart from one table ("all": docs/learning.md)
+    tinted_parts = (
+        ("jz_slider_body", "jz_slider_tab"),
+        ("jacket",),
+    )  # unseen: grey and black cloth, dark and gold sliders
     variants = tuple(JACKETS)
     max_steps = 450
     demo_noise = 0.0  # 1 mm per step (0.1) spoiled all of 18 demos: the zipper jams; noise-free demos
@@ -162,6 +164,11 @@ class JacketZip(Task):
         self.length_m = (NY - 1) * sy
         self.s0 = 0.04
         self.s_end = self.length_m - 0.02
+
+    def unseen_colours(self) -> list[tuple[float, float, float]]:
+        """Cloth and slider colours of the jackets no training set holds (easy, hard)."""
+        unseen = [spec for name, spec in JACKETS.items() if name not in self.keypoint_variants]
+        return [c for spec in unseen for c in (spec.rgba, spec.slider_rgba)]
 
     # --- model -------------------------------------------------------------------------------------------
     def xml(self) -> TaskXml:
