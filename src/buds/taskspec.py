@@ -67,9 +67,10 @@ class TaskSpec:
         point_random_colours: the random colours the task's keypoint and grasp sets are collected with, one of
             :data:`RANDOM_COLOURS` (``CollectConfig.random_colours``, ``buds collect --random-colours``): ``"table"``
             a table tint per episode, ``"all"`` also colours for the task's ``tinted_parts``, ``""`` none; so f^k
-            and f^g cannot find the object by one table's (or one object's) colour. Jacket Zip sets it: with one grey table its f^k put 0 of 9 first
-            holds on the unseen jackets in the region (7 of 9 with random tints), and its f^g lost the easy
-            jacket's slider by 394 px (5 px with random tints, coarse stage; docs/learning.md).
+            and f^g cannot find the object by one table's (or one object's) colour. Jacket Zip sets ``"table"``:
+            with one grey table its f^k put 0 of 9 first holds on the unseen jackets in the region (7 of 9 with
+            table tints), and its f^g lost the easy jacket's slider by 394 px (5 px with table tints). ``"all"``
+            scored higher on the easy jacket and lower on the training ones (docs/learning.md, nineteenth pass).
         keypoint_lr_schedule: the learning-rate schedule f^k trains with on this task (``TrainConfig.lr_schedule``;
             ``""``: the preset's). Pepper Grinder's f^k, on the paper's colour table, sets ``"cosine"``.
         acting_crops: extra image inputs of the quick preset's acting policy π^a (``PolicyTrainConfig.crops``,

@@ -98,7 +98,7 @@ class Task(TaskSpec, abc.ABC):
             smoke test over every task checks it.
         demo_noise: the scripted actor's noise when it records acting demonstrations (fraction of each phase's
             speed; the clean action is the label, DART-style), chosen per task so the demos still succeed.
-        tinted_parts: groups of geoms or flexes that point sets with random tints (``CollectConfig.random_colours`` ``"all"``)
+        tinted_parts: groups of geoms or flexes that point sets under ``CollectConfig.random_colours="all"``
             recolour per episode, one drawn colour a group, away from :meth:`unseen_colours`
             (:func:`buds.sim.workcell.random_part_tints`; Jacket Zip: its slider and its cloth, whose colours the
             unseen jackets change); ``()``: none.

@@ -177,9 +177,8 @@ def run(config: KeypointTrainConfig) -> TrainResult:
         metrics = {"valid_loss": sum(losses) / len(valid_set), **keypoint_metrics(pred_uv, ks, valid_idx, surface_z)}
         if fine is not None:
             coarse = {f"coarse_{k}": v for k, v in metrics.items() if k != "valid_loss"}
-            refined = RefinedPointNet(m, fine.to(device), config.refine_jitter_px).predict(
-                ks.images[valid_idx]
-            )  # m: in eval mode here
+            refined = RefinedPointNet(m, fine.to(device), config.refine_jitter_px)  # m: in eval mode here
+            refined = refined.predict(ks.images[valid_idx])
             metrics = {**metrics, **keypoint_metrics(refined, ks, valid_idx, surface_z), **coarse}
         return metrics
 
