@@ -54,10 +54,11 @@ def test_heatmap_model_shape_and_overfit():
     x, kp = _images(4, g), torch.tensor([[10.0, 10.0], [50.0, 30.0], [32.0, 24.0], [5.0, 40.0]])
     assert model(x).shape == (4, *model.output_shape((3, SIZE[1], SIZE[0]))) == (4, 48, 64)
     first, last = _overfit(model, lambda: model.loss(x, kp), steps=40)
-    assert last < first / 10
+    assert last < first / 3  # it starts at the targets' mean (the prior bias), so far below 0.69
     model.eval()
     pred = model.predict(x.permute(0, 2, 3, 1).numpy().astype(np.uint8))
     assert pred.shape == (4, 2)
+    np.testing.assert_allclose(pred, kp.numpy(), atol=1.0)  # the four points learnt to the pixel
 
 
 def test_classifier_shape_and_overfit():

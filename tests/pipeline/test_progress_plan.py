@@ -71,6 +71,17 @@ def test_built_in_estimates_give_every_row_that_runs_buds_loop_buds_rate(tmp_pat
     assert per_trial["oracle__train"] == EVAL_S_PER_TRIAL["oracle"]
 
 
+def test_built_in_collection_estimates_use_a_tasks_own_rates_where_it_has_them(tmp_path):
+    from buds.pipeline.estimate import COLLECT_S_PER_ITEM, COLLECT_S_PER_ITEM_BY_TASK
+
+    config = ReproduceConfig(("marker_cap", "jacket_zip"), "quick", tmp_path / "new", only_methods=("buds",))
+    estimates = estimate_items(config, stage_items(config))
+    mc, jz = estimates["collect/marker_cap/grasp"], estimates["collect/jacket_zip/grasp"]
+    assert mc.seconds == 30 * COLLECT_S_PER_ITEM["grasp"]
+    assert jz.seconds == 30 * COLLECT_S_PER_ITEM_BY_TASK["jacket_zip"]["grasp"] > 10 * mc.seconds  # cloth settling
+    assert jz.source == mc.source == "built-in"
+
+
 def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "never"
     assert main(["reproduce", "--task", "marker_cap", "--preset", "quick", "--out", str(out), "--dry-run"]) == 0

@@ -189,6 +189,12 @@ def test_presets_and_config_validation(tmp_path):
         preset_config("acting", "fast", data="x", out="y")
     with pytest.raises(ConfigError, match="depth"):
         preset_config("keypoint", "quick", data="x", out="y", depth=50)
+    for kind in ("keypoint", "grasp"):  # quick: half the decoder, the best validated epoch; paper: the full decoder
+        quick = preset_config(kind, "quick", data="x", out="y")
+        assert (quick.decoder_channels, quick.keep_best) == ((128, 64, 32, 16), "valid_loss")
+        assert preset_config(kind, "paper", data="x", out="y").decoder_channels == (256, 128, 64, 32)
+    with pytest.raises(ConfigError, match="decoder_channels"):
+        preset_config("keypoint", "quick", data="x", out="y", decoder_channels=(64, 32, 0, 8))
 
 
 def test_cli_train(files, tmp_path):
@@ -241,10 +247,13 @@ def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to
     # Stored at twice the coarse input's width: the fine model sees the stored pixels.
     large = {**files, "keypoint": write_keypoint_set(tmp_path / "kp_large.hdf5", n=8, size=(128, 96))}
     out = tmp_path / "run"
-    result = run(_config("keypoint", large, out, epochs=1, refine_crop=32, refine_jitter_px=4.0))
+    thin = (32, 16, 8, 8)  # the decoder's channels reach both stages and their reloads
+    result = run(_config("keypoint", large, out, epochs=1, refine_crop=32, refine_jitter_px=4.0, decoder_channels=thin))
     assert (out / "refine" / "model.safetensors").exists() and (out / "refine" / "metrics.json").exists()
     fine, fine_config = load_model(out / "refine")
     assert fine.config.image_size == (32, 32) and fine.config.sigma_px == 2.0 and fine_config.refine_crop == 0
+    assert fine.config.decoder_channels == load_model(out)[0].config.decoder_channels == thin
+    assert fine.up[-1].conv[0].out_channels == 8 and fine_config.keep_best == ""  # the crops have no validation set
     assert {"median_px_error", "coarse_median_px_error"} <= set(result.metrics)
     point = load_point_model(out, "overhead")
     assert isinstance(point.net, RefinedPointNet)

@@ -8,6 +8,7 @@ sub-pixel precision.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,7 @@ class KeypointHeatmapNet(nn.Module):
             ]
         )
         self.head = nn.Sequential(nn.Conv2d(c[3], c[3], 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(c[3], 1, 1))
+        nn.init.constant_(self.head[-1].bias, prior_logit(config))
 
     def output_shape(self, input_shape: tuple[int, int, int]) -> tuple[int, int]:
         """(H, W) for an input of shape (3, H, W)."""
@@ -123,6 +125,15 @@ class KeypointHeatmapNet(nn.Module):
         uv = heatmap_peak(self(x)).cpu().numpy()
         uv *= np.array([w / self.config.image_size[0], h / self.config.image_size[1]], dtype=np.float32)
         return uv[0] if single else uv
+
+
+def prior_logit(config: HeatmapConfig) -> float:
+    """The logit of a target pixel's mean value, where the heatmap's output bias starts (RetinaNet's prior
+    initialisation): a Gaussian target sums to 2πσ² over W·H pixels. Started at 0 (sigmoid 0.5 everywhere) the
+    model spends its first epochs learning that almost every pixel is 0 before it learns where the point is."""
+    w, h = config.image_size
+    p = min(0.5, 2 * math.pi * config.sigma_px**2 / (w * h))
+    return math.log(p / (1 - p))
 
 
 def gaussian_heatmap(keypoints: torch.Tensor, size: tuple[int, int], sigma: float) -> torch.Tensor:

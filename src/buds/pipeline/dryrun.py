@@ -60,7 +60,7 @@ def plan_text(config: ReproduceConfig) -> str:
     lines.append(f"total: ~{clock_text(run_s)} (h:mm:ss) to run; nothing was written")
     if any(e.source == "built-in" for e in estimates.values()):
         lines.append(
-            "built-in: rates measured on Marker Cap on a 2-core CPU (buds.pipeline.estimate); other tasks differ "
-            "(Jacket Zip's cloth collects slower) and evaluation takes longer the further trials get"
+            "built-in: rates measured on a 2-core CPU, mostly on Marker Cap (Jacket Zip's collection on its own; "
+            "buds.pipeline.estimate); other tasks differ and evaluation takes longer the further trials get"
         )
     return "\n".join(lines)

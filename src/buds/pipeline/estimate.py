@@ -7,10 +7,11 @@ Three sources, best first (each estimate says which):
   when it was made.
 - ``previous run``: a like item (the same collection kind, model or method) finished in the output folder; its
   rate per item, per model or per trial. Training rates are used only when that run had the same preset.
-- ``built-in``: :data:`COLLECT_S_PER_ITEM`, :data:`TRAIN_S` and :data:`EVAL_S_PER_TRIAL`, measured on this
-  project's 2-core machine, mostly on Marker Cap (each table says where its figures come from). Other tasks
-  differ, and evaluation depends on success (a trial that goes further takes longer): Jacket Zip's from-scratch
-  run of the sixteenth pass took 1.9 times its built-in estimate to collect and 0.64 times to evaluate.
+- ``built-in``: :data:`COLLECT_S_PER_ITEM` (Jacket Zip's own in :data:`COLLECT_S_PER_ITEM_BY_TASK`),
+  :data:`TRAIN_S` and :data:`EVAL_S_PER_TRIAL`, measured on this project's 2-core machine, mostly on Marker Cap
+  (each table says where its figures come from). Other tasks differ, and evaluation depends on success (a trial
+  that goes further takes longer): Jacket Zip's from-scratch run of the sixteenth pass took 0.64 times its
+  built-in estimate to evaluate.
 """
 
 from __future__ import annotations
@@ -38,6 +39,11 @@ COLLECT_S_PER_ITEM = {
     "restab": 7.3,
     "stabilizer": 1.8,
     "subset": 0.05,
+}
+# Where a task's physics makes collection much slower than Marker Cap's: CPU seconds per item of its from-scratch
+# run (Jacket Zip: the nineteenth pass's run C, 35b0dd7, 2 workers; its cloth settles before every image).
+COLLECT_S_PER_ITEM_BY_TASK = {
+    "jacket_zip": {"acting": 5.2, "grasp": 15.0, "keypoint": 4.6, "restab": 27.5},
 }
 # Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
 # ``--train-threads``) of the third pass's Marker Cap models, keypoint doubled for its 16 epochs since; acting
@@ -98,7 +104,8 @@ def _builtin(config: ReproduceConfig, item: StageItem) -> float:
     from buds.evaluation.methods import ACTING_DEMOS, demos_of
 
     if item.stage == "collect":
-        return item.count * COLLECT_S_PER_ITEM.get(item.kind, DEFAULT_S["collect"])
+        rates = {**COLLECT_S_PER_ITEM, **COLLECT_S_PER_ITEM_BY_TASK.get(item.task, {})}
+        return item.count * rates.get(item.kind, DEFAULT_S["collect"])
     if item.stage == "train" and item.kind == SELECT_KIND:  # BUDS trials per candidate
         trials = config.acting_seeds * config.n_selection_trials
         return trials * EVAL_S_PER_TRIAL["buds"] * EVAL_WORKERS_MEASURED / max(1, min(config.workers, trials))

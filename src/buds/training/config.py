@@ -128,10 +128,15 @@ class KeypointTrainConfig(ImageTrainConfig):
     refine_jitter_px: float = 8.0
     refine_sigma: float = 2.0
     refine_epochs: int = 0
+    # The heatmap decoder's channels, deepest first (scaled by ``width``); the paper specifies only the backbone
+    decoder_channels: tuple[int, int, int, int] = (256, 128, 64, 32)
 
     def __post_init__(self):
         super().__post_init__()
         name = type(self).__name__
+        object.__setattr__(self, "decoder_channels", tuple(int(c) for c in self.decoder_channels))
+        if len(self.decoder_channels) != 4 or min(self.decoder_channels) < 1:
+            raise ConfigError(f"{name}.decoder_channels={self.decoder_channels}; need four channel counts >= 1")
         if self.refine_crop and self.refine_crop < 32:
             raise ConfigError(f"{name}.refine_crop={self.refine_crop}; 0 (no fine model) or >= 32 px")
         check_range(name, "refine_jitter_px", self.refine_jitter_px, 0.0)
@@ -287,6 +292,16 @@ POLICY_PRESETS: dict[str, dict] = {
 _BC_PAPER = {**POLICY_PRESETS["paper"], "seq_len": 20, "rnn_hidden": 1000, "rnn_layers": 2}
 _BC_QUICK = {**POLICY_PRESETS["quick"], "seq_len": 10, "rnn_hidden": 256, "rnn_layers": 2}
 
+# quick's point models (f^k, f^g): coarse to fine; a decoder of half the paper-scale channels (0.67 of the
+# step time at 128x96) and the best validated epoch, not the last (at a constant rate one epoch can lose the point:
+# docs/learning.md, twentieth pass).
+_POINT_QUICK = {
+    "augment_factor": 10,
+    "refine_crop": 64,
+    "decoder_channels": (128, 64, 32, 16),
+    "keep_best": "valid_loss",
+}
+
 PRESET_VALUES: dict[tuple[str, str], dict] = {
     ("keypoint", "paper"): {**_IMAGE_PAPER, "augment_factor": 10},
     # quick: coarse to fine where the keypoint camera renders larger than the policy images (Marker Cap); strong
@@ -296,8 +311,7 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     # 0.60 / 0.30 / 0.37 on seen / easy / hard); Pepper Grinder's decays (TaskSpec.keypoint_lr_schedule).
     ("keypoint", "quick"): {
         **_IMAGE_QUICK,
-        "augment_factor": 10,
-        "refine_crop": 64,
+        **_POINT_QUICK,
         "colour_augment": "strong",
         "epochs": 16,
     },
@@ -305,7 +319,7 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     # quick: not f^k's strong colour: it put more held-out grasp points in region (Marker Cap seen / easy / hard 0.57 /
     # 0.33 / 0.50 -> 0.80 / 0.77 / 0.73) but gained nothing in closed loop (hard, oracle π^a: 36.7 -> 30.0 %, 20
     # trials) at twice the training time (docs/learning.md).
-    ("grasp", "quick"): {**_IMAGE_QUICK, "augment_factor": 10, "refine_crop": 64},
+    ("grasp", "quick"): {**_IMAGE_QUICK, **_POINT_QUICK},
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,

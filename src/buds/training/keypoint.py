@@ -107,13 +107,20 @@ def refines(config: KeypointTrainConfig, stored_size: tuple[int, int]) -> bool:
 def _train_fine(config: KeypointTrainConfig, ks: KeypointSet, train_idx: np.ndarray) -> KeypointHeatmapNet:
     """The fine model of a coarse-to-fine point model: a heatmap network on jittered full-resolution crops."""
     crop = int(config.refine_crop)
-    arch = HeatmapConfig(depth=config.depth, image_size=(crop, crop), sigma=config.refine_sigma, width=config.width)
+    arch = HeatmapConfig(
+        depth=config.depth,
+        image_size=(crop, crop),
+        decoder_channels=config.decoder_channels,
+        sigma=config.refine_sigma,
+        width=config.width,
+    )
     fine_config = dataclasses.replace(
         config,
         out=str(Path(config.out) / REFINE_FOLDER),
         image_size=(crop, crop),
         epochs=config.refine_epochs or config.epochs,
         refine_crop=0,
+        keep_best="",  # no validation set of crops: the last epoch
     )
     model = seeded_init(config.seed + 1, lambda: KeypointHeatmapNet(arch))
     images, keypoints = ks.images[train_idx], ks.keypoints[train_idx]
@@ -143,7 +150,12 @@ def run(config: KeypointTrainConfig) -> TrainResult:
     ks = read_keypoint_set(config.data)
     train_idx, valid_idx = split(ks, config.valid_fraction)
     fine = _train_fine(config, ks, train_idx) if refines(config, ks.image_size) else None
-    arch = HeatmapConfig(depth=config.depth, image_size=tuple(config.image_size), width=config.width)
+    arch = HeatmapConfig(
+        depth=config.depth,
+        image_size=tuple(config.image_size),
+        decoder_channels=config.decoder_channels,
+        width=config.width,
+    )
     model = seeded_init(config.seed, lambda: KeypointHeatmapNet(arch))
     if config.pretrained:
         model.backbone.load_pretrained(config.pretrained)
