@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 import torch
 from safetensors.torch import load_file
 
@@ -80,3 +81,21 @@ def test_a_shipped_point_model_arrives_with_its_fine_model(tmp_path):
     for name in ("model.safetensors", "refine/model.safetensors"):
         a, b = load_file(tmp_path / "here" / name), load_file(tmp_path / "shipped" / name)
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+
+
+def test_a_trainings_log_shows_each_line_while_it_trains(tmp_path, monkeypatch):
+    import buds.training
+
+    log = tmp_path / "run" / "train.log"
+    seen = []
+
+    def fake_train(config):  # what the file holds while the training is still running
+        print("keypoint epoch 1/16: step=15")
+        seen.append(log.read_text())
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(buds.training, "run", fake_train)
+    job = TrainJob("kp", "keypoint", "quick", dict(data="x.hdf5", out=str(tmp_path / "run")), log=str(log))
+    with pytest.raises(RuntimeError, match="stop here"):
+        train_job(job)
+    assert seen == ["keypoint epoch 1/16: step=15\n"]

@@ -65,7 +65,8 @@ def train_job(job: TrainJob) -> dict:
     try:
         if job.log:
             Path(job.log).parent.mkdir(parents=True, exist_ok=True)
-            with open(job.log, "w") as log, contextlib.redirect_stdout(log):
+            # Line-buffered: `tail -f train.log` shows each epoch as it ends, not 8 KiB at a time.
+            with open(job.log, "w", buffering=1) as log, contextlib.redirect_stdout(log):
                 train(config)
         else:
             train(config)
