@@ -46,17 +46,16 @@ COLLECT_S_PER_ITEM_BY_TASK = {
     "jacket_zip": {"acting": 5.2, "grasp": 15.0, "keypoint": 4.6, "restab": 27.5},
 }
 # Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
-# ``--train-threads``) of the third pass's Marker Cap models, keypoint doubled for its 16 epochs since; acting
-# and acting_40 from the thirteenth pass's Marker Cap run (two encoder stages); bc_stabilizer and monolithic
-# scaled from older 2-thread times by the acting model's ratio (not re-measured). π^a on another number of demos
-# (``acting_<N>``): see :func:`_builtin`.
+# ``--train-threads``) of the twentieth pass's Marker Cap run from scratch (48a820f, half the heatmap decoder;
+# two or three trainings side by side); bc_stabilizer and monolithic scaled from older 2-thread times by the
+# acting model's ratio (not re-measured). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
-        "keypoint": 700.0,
-        "grasp": 337.0,
-        "restab": 615.0,
-        "acting": 418.0,
-        "acting_40": 431.0,
+        "keypoint": 433.0,
+        "grasp": 199.0,
+        "restab": 597.0,
+        "acting": 362.0,
+        "acting_40": 366.0,
         "bc_stabilizer": 140.0,
         "monolithic": 309.0,
     },
