@@ -189,9 +189,10 @@ def test_presets_and_config_validation(tmp_path):
         preset_config("acting", "fast", data="x", out="y")
     with pytest.raises(ConfigError, match="depth"):
         preset_config("keypoint", "quick", data="x", out="y", depth=50)
-    for kind in ("keypoint", "grasp"):  # quick: half the decoder, the best validated epoch; paper: the full decoder
+    # quick: the best validated epoch; f^k on half the decoder, f^g on the full one (the half lost easy objects)
+    for kind, decoder in (("keypoint", (128, 64, 32, 16)), ("grasp", (256, 128, 64, 32))):
         quick = preset_config(kind, "quick", data="x", out="y")
-        assert (quick.decoder_channels, quick.keep_best) == ((128, 64, 32, 16), "valid_loss")
+        assert (quick.decoder_channels, quick.keep_best) == (decoder, "valid_loss")
         assert preset_config(kind, "paper", data="x", out="y").decoder_channels == (256, 128, 64, 32)
     with pytest.raises(ConfigError, match="decoder_channels"):
         preset_config("keypoint", "quick", data="x", out="y", decoder_channels=(64, 32, 0, 8))

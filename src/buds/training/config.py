@@ -319,7 +319,10 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
     # quick: not f^k's strong colour: it put more held-out grasp points in region (Marker Cap seen / easy / hard 0.57 /
     # 0.33 / 0.50 -> 0.80 / 0.77 / 0.73) but gained nothing in closed loop (hard, oracle π^a: 36.7 -> 30.0 %, 20
     # trials) at twice the training time (docs/learning.md).
-    ("grasp", "quick"): {**_IMAGE_QUICK, **_POINT_QUICK},
+    # The paper-scale decoder, not _POINT_QUICK's half one: with the half decoder Marker Cap's easy markers fell
+    # from 0.82 of held-out grasp points in region to 0.50 / 0.64 (closed loop 5.0 -> 0.0 %, 14 G failures); the
+    # full one with the prior bias put 1.00 in region (docs/learning.md, twenty-first pass).
+    ("grasp", "quick"): {**_IMAGE_QUICK, **_POINT_QUICK, "decoder_channels": (256, 128, 64, 32)},
     ("restab", "paper"): {**_IMAGE_PAPER, "batch_size": 32, "augment_factor": 2},
     ("restab", "quick"): {
         **_IMAGE_QUICK,
