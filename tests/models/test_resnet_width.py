@@ -3,7 +3,8 @@
 import pytest
 import torch
 
-from buds.errors import CheckpointError
+from buds.errors import CheckpointError, ConfigError
+from buds.models.heatmap import HeatmapConfig
 from buds.models.resnet import ResNet
 
 
@@ -67,3 +68,20 @@ def test_a_thinner_heatmap_net_scales_backbone_and_decoder_and_keeps_the_output(
     assert thin(torch.rand(2, 3, 96, 128) * 255).shape == (2, 96, 128)
     with pytest.raises(ConfigError, match="width"):
         HeatmapConfig(width=0.0)
+
+
+@pytest.mark.parametrize("channels", [(64, 32, 0, 8), (64, 32, 16), ("a", 1, 1, 1), None])
+def test_heatmap_config_refuses_bad_decoder_channels(channels):
+    """A hand-built config with a bad decoder fails with a ConfigError naming the field, not inside torch."""
+    with pytest.raises(ConfigError, match=r"HeatmapConfig\.decoder_channels.*four channel counts"):
+        HeatmapConfig(depth=18, image_size=(64, 48), decoder_channels=channels)
+
+
+def test_heatmap_config_takes_decoder_channels_as_a_list():
+    """config.json stores the tuple as a JSON list; it comes back as ints."""
+    assert HeatmapConfig(depth=18, image_size=(64, 48), decoder_channels=[8.0, 4, 4, 2]).decoder_channels == (
+        8,
+        4,
+        4,
+        2,
+    )

@@ -23,6 +23,17 @@ from buds.models.resnet import ImageNormalize, ResNet
 PAPER_SIGMA_PX, PAPER_WIDTH_PX = 8.0, 640
 
 
+def check_decoder_channels(owner: str, channels) -> tuple[int, int, int, int]:
+    """``channels`` as four ints >= 1, deepest first; a :class:`ConfigError` naming ``owner`` otherwise."""
+    try:
+        out = tuple(int(c) for c in channels)
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != 4 or min(out) < 1:
+        raise ConfigError(f"{owner}.decoder_channels={channels!r}; need four channel counts >= 1, deepest first")
+    return out
+
+
 def heatmap_sigma(width_px: int) -> float:
     """Target Gaussian sigma in pixels for images ``width_px`` wide (8 px at 640 px)."""
     return PAPER_SIGMA_PX * width_px / PAPER_WIDTH_PX
@@ -43,6 +54,7 @@ class HeatmapConfig:
             raise ConfigError(f"HeatmapConfig.depth={self.depth}; allowed: 18 or 34")
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"HeatmapConfig.image_size={self.image_size}; need (W, H) with both >= 32")
+        object.__setattr__(self, "decoder_channels", check_decoder_channels("HeatmapConfig", self.decoder_channels))
         if self.sigma < 0:
             raise ConfigError(f"HeatmapConfig.sigma={self.sigma}; need >= 0 (0: the paper's rule)")
         if not 0.0 < self.width <= 1.0:
