@@ -64,6 +64,10 @@ class TaskSpec:
             (``ImageTrainConfig.colour_augment``; ``""``: the preset's). A task whose target is told by its colour
             sets ``"paper"``: Pepper Grinder's next plate is the next colour in the order, and with colours drawn
             from the whole hue circle its f^k put 16 of 30 held-out points on another plate.
+        grasp_colour_augment: the colour augmentation f^g trains with on this task (``""``: the preset's).
+            Jacket Zip sets ``"strong_negative"``: its unseen jackets invert the training ones' contrast (a dark
+            slider on light cloth, a gold one on black), and f^g trained with negatives among its images lost
+            fewer sliders (easy 15.1 -> 30.0 %, hard 25.4 -> 34.3 %; docs/learning.md, twenty-first pass).
         point_random_colours: the random colours the task's keypoint and grasp sets are collected with, one of
             :data:`RANDOM_COLOURS` (``CollectConfig.random_colours``, ``buds collect --random-colours``): ``"table"``
             a table tint per episode, ``"all"`` also colours for the task's ``tinted_parts``, ``""`` none; so f^k
@@ -99,6 +103,7 @@ class TaskSpec:
     keypoint_min_width: ClassVar[int] = 0
     keypoint_colour_augment: ClassVar[str] = ""
     keypoint_lr_schedule: ClassVar[str] = ""
+    grasp_colour_augment: ClassVar[str] = ""
     point_random_colours: ClassVar[str] = ""
     acting_crops: ClassVar[tuple] = ()
     restab_point_crops: ClassVar[tuple] = ()

@@ -241,6 +241,19 @@ def test_cli_train_keypoint_takes_the_colour_augmentation_of_the_datas_task(tmp_
     assert ("pepper_grinder sets lr_schedule=cosine" in said) == (flag != [])
 
 
+def test_jacket_zips_grasp_model_trains_with_negatives_and_other_tasks_keep_the_preset(tmp_path, capsys):
+    from buds.training.config import task_overrides
+
+    assert task_overrides("grasp", "jacket_zip") == {"colour_augment": "strong_negative"}
+    assert task_overrides("grasp", "marker_cap") == task_overrides("keypoint", "jacket_zip") == {}
+    data = write_keypoint_set(tmp_path / "grasp.hdf5", n=4, size=SIZE, task="jacket_zip")
+    out = tmp_path / "run"
+    args = ["train", "grasp", "--data", str(data), "--out", str(out), "--epochs", "1", "--no-progress"]
+    assert main(args) == 0
+    assert json.loads((out / "config.json").read_text())["train"]["colour_augment"] == "strong_negative"
+    assert "jacket_zip sets colour_augment=strong_negative" in capsys.readouterr().out
+
+
 def test_a_refined_keypoint_run_trains_a_fine_model_on_crops_and_loads_coarse_to_fine(files, tmp_path):
     from buds.models.heatmap import RefinedPointNet
     from buds.policy.learned import load_point_model

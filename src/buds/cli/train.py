@@ -122,7 +122,12 @@ def main(args: argparse.Namespace) -> int:
         if args.kind != "restab":
             raise ConfigError(f"--point-crop is for the restabilizing classifier (restab), not {args.kind}")
         overrides["point_crops"] = args.point_crop
-    if args.kind in ("keypoint", "restab", "acting"):  # a flag given on the command line wins over the task's value
+    if args.kind in (
+        "keypoint",
+        "grasp",
+        "restab",
+        "acting",
+    ):  # a flag given on the command line wins over the task's value
         overrides = (
             _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY, overrides) | overrides
         )
@@ -134,8 +139,8 @@ def main(args: argparse.Namespace) -> int:
 
 def _task_overrides(kind: str, data: str, preset: str, policy: str, given: dict) -> dict:
     """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``restab_point_crops``, ``acting_crops``), said aloud; those ``given`` on the command line are left
-    out."""
+    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, ``acting_crops``), said aloud; those
+    ``given`` on the command line are left out."""
     from pathlib import Path
 
     from buds.data.episodes import read_env_meta
@@ -146,7 +151,7 @@ def _task_overrides(kind: str, data: str, preset: str, policy: str, given: dict)
     if not Path(data).exists():
         return {}  # the trainer reports the missing file
     try:
-        tasks = keypoint_set_tasks(data) if kind == "keypoint" else [read_env_meta(data).get("task")]
+        tasks = keypoint_set_tasks(data) if kind in ("keypoint", "grasp") else [read_env_meta(data).get("task")]
     except DatasetError:
         return {}  # not a file of this kind: the trainer says what is wrong with it
     found = [task_overrides(kind, t, preset, policy) for t in tasks if isinstance(t, str)]

@@ -352,7 +352,7 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 
 def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
     """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an
+    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an
     unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
@@ -362,6 +362,8 @@ def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DE
     if kind == "keypoint":
         fields = {"colour_augment": spec.keypoint_colour_augment, "lr_schedule": spec.keypoint_lr_schedule}
         return {k: v for k, v in fields.items() if v}
+    if kind == "grasp":
+        return {"colour_augment": spec.grasp_colour_augment} if spec.grasp_colour_augment else {}
     if kind == "restab" and preset == "quick" and spec.restab_point_crops:
         return {"point_crops": tuple(spec.restab_point_crops)}
     if kind == "acting" and preset == "quick" and policy == DEFAULT_POLICY and spec.acting_crops:

@@ -143,6 +143,7 @@ class JacketZip(Task):
     policy_cameras = ("overhead", "side")
     keypoint_min_width = 640  # 1.9 mm per overhead pixel; at 160x120 (7.4 mm) f^k's pin missed the slider
     point_random_colours = "table"  # f^k and f^g learn the jacket apart from one table ("all": docs/learning.md)
+    grasp_colour_augment = "strong_negative"  # the unseen jackets invert the slider's contrast (twenty-first pass)
     # Recoloured under --random-colours all; the unseen jackets have grey and black cloth, dark and gold sliders.
     tinted_parts = (("jz_slider_body", "jz_slider_tab"), ("jacket",))
     variants = tuple(JACKETS)
