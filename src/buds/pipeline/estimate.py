@@ -46,16 +46,16 @@ COLLECT_S_PER_ITEM_BY_TASK = {
     "jacket_zip": {"acting": 5.2, "grasp": 15.0, "keypoint": 4.6, "restab": 27.5},
 }
 # Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
-# ``--train-threads``) of the twentieth pass's Marker Cap run from scratch (48a820f, half the heatmap decoder;
-# two or three trainings side by side); bc_stabilizer and monolithic scaled from older 2-thread times by the
+# ``--train-threads``) of the twenty-first pass's Marker Cap run from scratch (d4a0717: f^k on half the heatmap
+# decoder, f^g on the full one; two or three trainings side by side); bc_stabilizer and monolithic scaled from older 2-thread times by the
 # acting model's ratio (not re-measured). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
-        "keypoint": 433.0,
-        "grasp": 199.0,
-        "restab": 597.0,
-        "acting": 362.0,
-        "acting_40": 366.0,
+        "keypoint": 428.0,
+        "grasp": 330.0,
+        "restab": 602.0,
+        "acting": 355.0,
+        "acting_40": 379.0,
         "bc_stabilizer": 140.0,
         "monolithic": 309.0,
     },
