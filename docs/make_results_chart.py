@@ -24,7 +24,8 @@ TRIALS = re.compile(r"(\d+) trials")
 def table1_rows(readme: str, default_trials: int = 10) -> list[dict]:
     """Rows (``task``, ``start``, ``method``, ``mean``, ``std``, ``trials``) of the README's Table 1.
 
-    A task cell naming ``N trials`` gives that row's count, else ``default_trials``; a ``—`` cell is no row.
+    A cell naming ``N trials`` gives its own count, else a task cell naming one gives the row's, else
+    ``default_trials``; a ``—`` cell is no row.
 
     Raises:
         ValueError: the README has no Table 1 (a ``| Task | BC-Stabilizer |`` header) or a task it does not know.
@@ -48,7 +49,8 @@ def table1_rows(readme: str, default_trials: int = 10) -> list[dict]:
             m = CELL.match(cell)
             if m is None:
                 continue
-            n = int(count.group(1)) if count else default_trials
+            own = TRIALS.search(cell)
+            n = int(own.group(1)) if own else int(count.group(1)) if count else default_trials
             rows.append({"task": task, "start": start, "variant": "train", "method": method,
                          "mean": float(m.group(1)) / 100, "std": float(m.group(2)) / 100,
                          "trials": [None] * n})  # fmt: skip

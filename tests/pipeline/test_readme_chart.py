@@ -35,6 +35,16 @@ def test_a_row_names_its_trial_count_and_a_dash_is_no_bar():
     assert (buds["mean"], buds["std"], len(buds["trials"])) == (pytest.approx(0.733), pytest.approx(0.33), 20)
 
 
+def test_a_cell_naming_its_own_trial_count_overrides_the_rows():
+    table = (
+        "| Task | BC-Stabilizer | No-Restable | BUDS | Monolithic | Oracle | failures |\n|---|---|---|---|---|---|---|\n"
+        "| Marker Cap (20 trials, `abc1234`) | 0.0 ± 0, `29921a8`, 10 trials (paper 0.0 ± 0) | — (paper —) "
+        "| 73.3 ± 33 (paper 90.1 ± 16) | 0.0 ± 0 | 100.0 ± 0 | 0 / 8 / 0 / 2 |\n"
+    )
+    counts = {r["method"]: len(r["trials"]) for r in _module().table1_rows(table)}
+    assert counts == {"bc-stabilizer": 10, "buds": 20, "monolithic": 20, "oracle": 20}
+
+
 def test_no_table_is_a_clear_error():
     with pytest.raises(ValueError, match="no Table 1"):
         _module().table1_rows("# a README without results\n")
