@@ -122,12 +122,8 @@ def main(args: argparse.Namespace) -> int:
         if args.kind != "restab":
             raise ConfigError(f"--point-crop is for the restabilizing classifier (restab), not {args.kind}")
         overrides["point_crops"] = args.point_crop
-    if args.kind in (
-        "keypoint",
-        "grasp",
-        "restab",
-        "acting",
-    ):  # a flag given on the command line wins over the task's value
+    # The task's own preset changes (TaskSpec); a flag given on the command line wins over the task's value.
+    if args.kind in ("keypoint", "grasp", "restab", "acting"):
         overrides = (
             _task_overrides(args.kind, args.data, args.preset, args.policy or DEFAULT_POLICY, overrides) | overrides
         )

@@ -47,8 +47,9 @@ COLLECT_S_PER_ITEM_BY_TASK = {
 }
 # Training seconds per model folder, by reproduce preset. quick: CPU seconds on 1 thread (the default
 # ``--train-threads``) of the twenty-first pass's Marker Cap run from scratch (d4a0717: f^k on half the heatmap
-# decoder, f^g on the full one; two or three trainings side by side); bc_stabilizer and monolithic scaled from older 2-thread times by the
-# acting model's ratio (not re-measured). π^a on another number of demos (``acting_<N>``): see :func:`_builtin`.
+# decoder, f^g on the full one; two or three trainings side by side); bc_stabilizer and monolithic scaled from
+# older 2-thread times by the acting model's ratio (not re-measured). π^a on another number of demos
+# (``acting_<N>``): see :func:`_builtin`.
 TRAIN_S = {
     "quick": {
         "keypoint": 428.0,

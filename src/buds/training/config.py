@@ -352,8 +352,8 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 
 def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
     """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a ``TaskSpec.acting_crops``); an
-    unregistered task name changes nothing."""
+    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a
+    ``TaskSpec.acting_crops``); an unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
     if task not in task_names():
