@@ -20,6 +20,11 @@ def arm_slice(arm: str) -> slice:
     return slice(7 * k, 7 * k + 7)
 
 
+def tcp_offset(ee_pose):
+    """:data:`TCP_OFFSET` of ``ee_pose`` (..., 14): the right TCP position minus the left one (..., 3), in m."""
+    return ee_pose[..., 7:10] - ee_pose[..., 0:3]
+
+
 def image_key(camera: str) -> str:
     """Dataset key of a camera's RGB image, e.g. ``overhead_rgb`` (robomimic's ``<camera>_image`` style)."""
     return f"{camera}_{RGB}"

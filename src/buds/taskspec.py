@@ -83,6 +83,9 @@ class TaskSpec:
         restab_point_crops: extra inputs of the quick preset's restabilizing classifier f^r
             (``RestabTrainConfig.point_crops``, :data:`buds.models.image.PointCrop`): windows of a static policy
             camera's image centred on the stabilizer's TCP (``()``: none). The paper preset takes none.
+        restab_tcp_offset: the quick preset's f^r also reads the arms' TCP offset (``RestabTrainConfig.tcp_offset``,
+            :func:`buds.keys.tcp_offset`: where the actor is relative to the stabilizer), beside its images. The
+            paper preset reads images only.
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
@@ -107,6 +110,7 @@ class TaskSpec:
     point_random_colours: ClassVar[str] = ""
     acting_crops: ClassVar[tuple] = ()
     restab_point_crops: ClassVar[tuple] = ()
+    restab_tcp_offset: ClassVar[bool] = False
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"
     actor_arm: ClassVar[str] = "right"

@@ -52,6 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="for restab: also read a window of W x H (fractions of the image) of a static camera's image centred "
         "on the stabilizer's TCP, e.g. side:0.3:0.3; none: no window; default: the task's",
     )
+    parser.add_argument(
+        "--tcp-offset",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="for restab: also read the arms' TCP offset (where the actor is relative to the stabilizer) beside "
+        "the images; default: the task's",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
@@ -122,6 +129,10 @@ def main(args: argparse.Namespace) -> int:
         if args.kind != "restab":
             raise ConfigError(f"--point-crop is for the restabilizing classifier (restab), not {args.kind}")
         overrides["point_crops"] = args.point_crop
+    if args.tcp_offset is not None:
+        if args.kind != "restab":
+            raise ConfigError(f"--tcp-offset is for the restabilizing classifier (restab), not {args.kind}")
+        overrides["tcp_offset"] = args.tcp_offset
     # The task's own preset changes (TaskSpec); a flag given on the command line wins over the task's value.
     if args.kind in ("keypoint", "grasp", "restab", "acting"):
         overrides = (
@@ -135,7 +146,8 @@ def main(args: argparse.Namespace) -> int:
 
 def _task_overrides(kind: str, data: str, preset: str, policy: str, given: dict) -> dict:
     """The preset changes of the task the data was recorded on (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, ``acting_crops``), said aloud; those
+    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, ``restab_tcp_offset``,
+    ``acting_crops``), said aloud; those
     ``given`` on the command line are left out."""
     from pathlib import Path
 

@@ -1,7 +1,8 @@
 """Restabilizing classifier f^r: camera images -> one logit, "a new stabilizing point is needed".
 
 Its inputs are the cameras' images and, optionally, windows of static cameras' images centred on the stabilizer's
-TCP (:data:`buds.models.image.PointCrop`), located through the camera's calibration, which the config stores.
+TCP (:data:`buds.models.image.PointCrop`), located through the camera's calibration, which the config stores, and
+the arms' TCP offset (:func:`buds.keys.tcp_offset`: where the actor is relative to the stabilizer).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ class ClassifierConfig:
 
     ``point_crops`` adds an input per entry, cut around the ``stabilizer_arm``'s TCP in that camera's image;
     ``calibration`` holds each such camera's :meth:`~buds.geometry.camera.CameraInfo.to_dict` (the rig the data
-    was recorded on).
+    was recorded on). ``tcp_offset`` adds the arms' TCP offset (:func:`buds.keys.tcp_offset` of the ``ee_pose``)
+    through a small MLP beside the pooled image features.
     """
 
     depth: int = 34
@@ -35,6 +37,7 @@ class ClassifierConfig:
     point_crops: tuple = ()
     calibration: tuple = ()  # ((camera, CameraInfo.to_dict()), ...) of the point crops' cameras
     stabilizer_arm: str = "left"
+    tcp_offset: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "point_crops", check_point_crops(self.point_crops, "ClassifierConfig.point_crops"))
@@ -95,9 +98,27 @@ def input_views(config: ClassifierConfig, images: dict[str, np.ndarray], ee_pose
     return views
 
 
+OFFSET_SCALE_M = 0.1  # the TCP offset enters as metres / this: order one over a workcell's reach
+OFFSET_FEATURES = 64
+
+
+def offset_input(config: ClassifierConfig, ee_pose: np.ndarray | None) -> np.ndarray | None:
+    """float32 (N, 3): the TCP offsets of ``ee_pose`` (N, 14) where ``config.tcp_offset`` is set, else ``None``.
+
+    Raises:
+        ConfigError: ``config.tcp_offset`` without ``ee_pose``.
+    """
+    if not config.tcp_offset:
+        return None
+    if ee_pose is None:
+        raise ConfigError("this f^r reads the arms' TCP offset; its input needs the ee_pose")
+    return keys.tcp_offset(np.asarray(ee_pose, np.float32).reshape(-1, 14))
+
+
 class RestabClassifier(nn.Module):
-    """Images (B, N_in, 3, H, W) float in [0, 255] -> logits (B,), the inputs in ``config.inputs`` order. One
-    ResNet shared by the inputs; the pooled 512-d features of each are concatenated and mapped to one logit.
+    """Images (B, N_in, 3, H, W) float in [0, 255] (and, with ``config.tcp_offset``, offsets (B, 3) in m) -> logits
+    (B,), the inputs in ``config.inputs`` order. One ResNet shared by the inputs; the pooled features of each (and
+    the offset's MLP features) are concatenated and mapped to one logit.
 
     ``threshold`` (a buffer, saved with the weights) is the probability at which the classifier fires at run
     time; training sets it to the value that maximises F1 on the validation episodes (0.5 until then).
@@ -109,27 +130,37 @@ class RestabClassifier(nn.Module):
         self.normalize = ImageNormalize()
         self.backbone = ResNet(config.depth, width=config.width)
         del self.backbone.fc
-        self.fc = nn.Linear(self.backbone.out_channels * len(config.inputs), 1)
+        extra = OFFSET_FEATURES if config.tcp_offset else 0
+        self.offset = (
+            nn.Sequential(nn.Linear(3, extra), nn.ReLU(), nn.Linear(extra, extra), nn.ReLU()) if extra else None
+        )
+        self.fc = nn.Linear(self.backbone.out_channels * len(config.inputs) + extra, 1)
         self.register_buffer("threshold", torch.tensor(0.5))
 
     def output_shape(self, input_shape: tuple[int, ...] | None = None) -> tuple[()]:
         """One logit per sample: ``forward`` returns (B,)."""
         return ()
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
+    def forward(self, images: torch.Tensor, offset: torch.Tensor | None = None) -> torch.Tensor:
         b, n = images.shape[:2]
         feats = self.backbone.trunk(self.normalize(images.flatten(0, 1)))
         feats = feats.mean(dim=(2, 3)).reshape(b, n * self.backbone.out_channels)
+        if self.offset is not None:
+            if offset is None:
+                raise ConfigError("this f^r reads the arms' TCP offset; pass offset (B, 3) in m")
+            feats = torch.cat([feats, self.offset(offset.float() / OFFSET_SCALE_M)], dim=1)
         return self.fc(feats)[:, 0]
 
-    def loss(self, images: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        return nn.functional.binary_cross_entropy_with_logits(self(images), labels.float())
+    def loss(self, images: torch.Tensor, labels: torch.Tensor, offset: torch.Tensor | None = None) -> torch.Tensor:
+        return nn.functional.binary_cross_entropy_with_logits(self(images, offset), labels.float())
 
     @torch.no_grad()
     def predict(self, images: dict[str, np.ndarray], ee_pose: np.ndarray | None = None) -> float:
         """Runtime: ``images[camera]`` uint8 (H, W, 3) (and the ``ee_pose`` (14,) where the config has point
-        crops) -> probability that restabilizing is needed."""
+        crops or the TCP offset) -> probability that restabilizing is needed."""
         device = next(self.parameters()).device
         views = input_views(self.config, {c: im[None] for c, im in images.items()}, ee_pose)
         x = torch.stack([to_tensor(v[0], self.config.image_size)[0] for v in views])
-        return float(torch.sigmoid(self(x[None].to(device)))[0])
+        offset = offset_input(self.config, ee_pose)
+        offset = None if offset is None else torch.from_numpy(offset).to(device)
+        return float(torch.sigmoid(self(x[None].to(device), offset))[0])

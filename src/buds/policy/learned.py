@@ -43,7 +43,7 @@ class ClassifierRestab:
         self.threshold = float(net.threshold)
 
     def probability(self, obs: dict[str, np.ndarray]) -> float:
-        ee_pose = obs[keys.EE_POSE] if self.net.config.point_crops else None
+        ee_pose = obs[keys.EE_POSE] if self.net.config.point_crops or self.net.config.tcp_offset else None
         return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras}, ee_pose)
 
 

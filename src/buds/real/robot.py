@@ -26,7 +26,7 @@ import logging
 import numpy as np
 
 from buds.errors import SafetyError, UnknownNameError
-from buds.keys import EE_POSE, PROPRIO, TCP_OFFSET, depth_key, image_key
+from buds.keys import EE_POSE, PROPRIO, TCP_OFFSET, depth_key, image_key, tcp_offset
 from buds.real import kinematics
 from buds.real.calibration_file import CameraCalibration
 from buds.real.cameras import CameraSource, Frame
@@ -198,7 +198,7 @@ class URBimanualRobot(AnsweredByMonitor):
             pose.extend(quat if quat @ _QUAT_DOWN >= 0 else -quat)
         obs[PROPRIO] = np.array(proprio, np.float32)
         obs[EE_POSE] = np.array(pose, np.float32)
-        obs[TCP_OFFSET] = obs[EE_POSE][7:10] - obs[EE_POSE][0:3]
+        obs[TCP_OFFSET] = tcp_offset(obs[EE_POSE])
         self._last_obs = obs
         return obs
 

@@ -21,7 +21,7 @@ import numpy as np
 from buds.errors import ConfigError, InvalidActionError, SimulationError, UnknownNameError
 from buds.geometry.camera import CameraInfo
 from buds.geometry.rotations import matrix_to_quat, quat_near
-from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET
+from buds.keys import CAMERAS, DEPTH, EE_POSE, PROPRIO, RGB, TCP_OFFSET, tcp_offset
 from buds.sim import workcell
 from buds.sim.controller import ArmController, StepReport, clip_delta
 from buds.sim.grasp import GraspManager
@@ -388,7 +388,7 @@ class BudsEnv(gym.Env):
             pose.extend(quat_near(matrix_to_quat(rot), _QUAT_DOWN))
         obs[PROPRIO] = np.clip(np.array(proprio, dtype=np.float32), -7.0, 7.0)
         obs[EE_POSE] = np.array(pose, dtype=np.float32)
-        obs[TCP_OFFSET] = obs[EE_POSE][7:10] - obs[EE_POSE][0:3]
+        obs[TCP_OFFSET] = tcp_offset(obs[EE_POSE])
         return obs
 
     def _info(self, reports: dict[str, StepReport]) -> dict[str, Any]:

@@ -133,10 +133,10 @@ class KeypointTrainConfig(ImageTrainConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        from buds.models.heatmap import check_decoder_channels
+
         name = type(self).__name__
-        object.__setattr__(self, "decoder_channels", tuple(int(c) for c in self.decoder_channels))
-        if len(self.decoder_channels) != 4 or min(self.decoder_channels) < 1:
-            raise ConfigError(f"{name}.decoder_channels={self.decoder_channels}; need four channel counts >= 1")
+        object.__setattr__(self, "decoder_channels", check_decoder_channels(name, self.decoder_channels))
         if self.refine_crop and self.refine_crop < 32:
             raise ConfigError(f"{name}.refine_crop={self.refine_crop}; 0 (no fine model) or >= 32 px")
         check_range(name, "refine_jitter_px", self.refine_jitter_px, 0.0)
@@ -157,6 +157,9 @@ class RestabTrainConfig(ImageTrainConfig):
     # Inputs cut around the stabilizer's TCP in a static camera's image: ((camera, width, height), ...), the window
     # as fractions of the image (buds.models.image.PointCrop; TaskSpec.restab_point_crops).
     point_crops: tuple = ()
+    # Also read the arms' TCP offset (buds.keys.tcp_offset: the actor relative to the stabilizer), through a small
+    # MLP beside the image features (TaskSpec.restab_tcp_offset).
+    tcp_offset: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -164,6 +167,8 @@ class RestabTrainConfig(ImageTrainConfig):
 
         check_range(type(self).__name__, "consecutive", self.consecutive, 1)
         object.__setattr__(self, "point_crops", check_point_crops(self.point_crops, "RestabTrainConfig.point_crops"))
+        if not isinstance(self.tcp_offset, bool):
+            raise ConfigError(f"RestabTrainConfig.tcp_offset={self.tcp_offset!r}; allowed: true or false")
 
 
 @dataclass(frozen=True)
@@ -352,7 +357,8 @@ PRESET_VALUES: dict[tuple[str, str], dict] = {
 
 def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DEFAULT_POLICY) -> dict:
     """What the task ``task`` changes in a ``kind`` model's ``preset`` (``TaskSpec.keypoint_colour_augment`` and
-    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops``, and for a ``quick`` BC-RNN π^a
+    ``keypoint_lr_schedule``, ``grasp_colour_augment``, ``restab_point_crops`` and ``restab_tcp_offset``, and for
+    a ``quick`` BC-RNN π^a
     ``TaskSpec.acting_crops``); an unregistered task name changes nothing."""
     from buds.sim.task import make_task, task_names
 
@@ -364,8 +370,9 @@ def task_overrides(kind: str, task: str, preset: str = "quick", policy: str = DE
         return {k: v for k, v in fields.items() if v}
     if kind == "grasp":
         return {"colour_augment": spec.grasp_colour_augment} if spec.grasp_colour_augment else {}
-    if kind == "restab" and preset == "quick" and spec.restab_point_crops:
-        return {"point_crops": tuple(spec.restab_point_crops)}
+    if kind == "restab" and preset == "quick":
+        fields = {"point_crops": tuple(spec.restab_point_crops), "tcp_offset": spec.restab_tcp_offset}
+        return {k: v for k, v in fields.items() if v}
     if kind == "acting" and preset == "quick" and policy == DEFAULT_POLICY and spec.acting_crops:
         return {"crops": tuple(spec.acting_crops)}
     return {}

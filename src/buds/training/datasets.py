@@ -52,18 +52,23 @@ class KeypointSamples(Dataset):
 
 
 class RestabSamples(Dataset):
-    """Items ``{"images": uint8 (N_in, 3, h, w), "label": float ()}``; ``views`` holds one uint8 (N, H, W, 3)
-    array per classifier input (:func:`buds.models.classifier.input_views`), resized here to ``size``."""
+    """Items ``{"images": uint8 (N_in, 3, h, w), "label": float ()}`` (and ``"offset"`` float (3,) where
+    ``offsets`` (N, 3) are given); ``views`` holds one uint8 (N, H, W, 3) array per classifier input
+    (:func:`buds.models.classifier.input_views`), resized here to ``size``."""
 
-    def __init__(self, views: list[np.ndarray], labels: np.ndarray, size: tuple[int, int]):
+    def __init__(self, views: list[np.ndarray], labels: np.ndarray, size: tuple[int, int], offsets=None):
         self.images = torch.stack([_chw(v, size) for v in views], dim=1)
         self.labels = torch.as_tensor(labels, dtype=torch.float32)
+        self.offsets = None if offsets is None else torch.as_tensor(offsets, dtype=torch.float32)
 
     def __len__(self) -> int:
         return len(self.labels)
 
     def __getitem__(self, i: int) -> dict:
-        return {"images": self.images[i], "label": self.labels[i]}
+        item = {"images": self.images[i], "label": self.labels[i]}
+        if self.offsets is not None:
+            item["offset"] = self.offsets[i]
+        return item
 
 
 class SequenceWindows(Dataset):

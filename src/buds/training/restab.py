@@ -17,7 +17,7 @@ from buds.data.atomic import atomic_write_text
 from buds.data.restab import read_restab_set
 from buds.data.split import valid_episodes
 from buds.errors import DatasetError
-from buds.models.classifier import ClassifierConfig, RestabClassifier, input_views
+from buds.models.classifier import ClassifierConfig, RestabClassifier, input_views, offset_input
 from buds.training.augment import augment, colour_config
 from buds.training.config import RestabTrainConfig
 from buds.training.datasets import Repeat, RestabSamples
@@ -89,10 +89,14 @@ def validate(
     if len(valid_set) == 0:
         return {}
     device = next(m.parameters()).device
+    offsets = valid_set.offsets
+
+    def batch(s: int) -> torch.Tensor:
+        offset = None if offsets is None else offsets[s : s + 32].to(device)
+        return m(valid_set.images[s : s + 32].to(device).float(), offset).cpu()
+
     with torch.no_grad():
-        logits = torch.cat(
-            [m(valid_set.images[s : s + 32].to(device).float()).cpu() for s in range(0, len(valid_set), 32)]
-        )
+        logits = torch.cat([batch(s) for s in range(0, len(valid_set), 32)])
     labels, probs = valid_set.labels.numpy(), torch.sigmoid(logits).numpy()
     loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, valid_set.labels).item()
     f1_threshold, f1_best = best_threshold(probs, labels)
@@ -115,23 +119,32 @@ def _split(rs, valid_fraction: float, arch: ClassifierConfig) -> tuple[RestabSam
     """(training samples, validation samples, validation mask): validation is whole episodes, evenly spaced."""
     is_valid = np.isin(rs.episodes, list(valid_episodes(rs.episodes.tolist(), valid_fraction)))
     views = input_views(arch, rs.images, rs.ee_pose)
+    offsets = offset_input(arch, rs.ee_pose)
 
     def subset(mask: np.ndarray) -> RestabSamples:
-        return RestabSamples([v[mask] for v in views], rs.labels[mask], arch.image_size)
+        return RestabSamples(
+            [v[mask] for v in views], rs.labels[mask], arch.image_size, None if offsets is None else offsets[mask]
+        )
 
     return subset(~is_valid), subset(is_valid), is_valid
 
 
 def architecture(config: RestabTrainConfig, rs) -> ClassifierConfig:
-    """f^r's architecture for the restab set ``rs``: its cameras (or ``config.cameras``) and ``config.point_crops``
-    with the calibration the set recorded.
+    """f^r's architecture for the restab set ``rs``: its cameras (or ``config.cameras``), ``config.point_crops``
+    with the calibration the set recorded, and ``config.tcp_offset``.
 
     Raises:
-        DatasetError: no cameras recorded, or point crops of a set without the stabilizer's pose or the crop
-            cameras' calibration (a set collected before the fourteenth pass: collect it again).
+        DatasetError: no cameras recorded, point crops of a set without the stabilizer's pose or the crop
+            cameras' calibration, or the TCP offset of a set without the arms' poses (a set collected before the
+            fourteenth pass: collect it again).
     """
     if not rs.cameras:
         raise DatasetError(f"{config.data}: no cameras recorded; pass cameras explicitly")
+    if config.tcp_offset and rs.ee_pose is None:
+        raise DatasetError(
+            f"{config.data}: tcp_offset needs the arms' poses (ee_pose), which this set lacks; collect it again with "
+            "this buds (buds collect --kind restab), or train without --tcp-offset"
+        )
     crops = config.point_crops
     calibration = rs.calibration or {}
     if crops:
@@ -154,6 +167,7 @@ def architecture(config: RestabTrainConfig, rs) -> ClassifierConfig:
         point_crops=crops,
         calibration=tuple((c, calibration[c]) for c, _, _ in crops),
         stabilizer_arm=rs.stabilizer_arm or "left",
+        tcp_offset=config.tcp_offset,
     )
 
 
@@ -197,10 +211,11 @@ def run(config: RestabTrainConfig) -> TrainResult:
             images = augment(images.flatten(0, 1), None, g, colour_config(config.colour_augment))[0].reshape(
                 images.shape
             )
-        return {"images": images, "label": batch["label"].to(device)}
+        offset = batch["offset"].to(device) if "offset" in batch else None
+        return {"images": images, "label": batch["label"].to(device), "offset": offset}
 
     def objective(m: RestabClassifier, batch: dict) -> torch.Tensor:
-        return m.loss(batch["images"], batch["label"])
+        return m.loss(batch["images"], batch["label"], batch["offset"])
 
     def evaluate(m: RestabClassifier) -> dict:
         return validate(m, valid_set, rs.episodes[is_valid], rs.steps[is_valid], config.consecutive)
