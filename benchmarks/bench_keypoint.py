@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from buds.cli.options import RANDOM_COLOURS_CHOICES, random_colours
 from buds.collection import CollectConfig
 from buds.collection import run as collect
 from buds.data.episodes import read_env_meta
@@ -37,8 +38,9 @@ def main() -> None:
     p.add_argument("--variant", default="train")
     p.add_argument(
         "--random-colours",
-        choices=("none", "table", "all"),
-        default="none",
+        type=random_colours,
+        metavar=RANDOM_COLOURS_CHOICES,
+        default="",
         help="random colours as in a training set (default none: the plain scene the closed-loop trials see)",
     )
     source = p.add_mutually_exclusive_group()
@@ -61,7 +63,7 @@ def main() -> None:
                     n=args.n,
                     variant=args.variant,
                     seed=COLLECT_SEED_BASE["keypoint_heldout"],
-                    random_colours=args.random_colours.replace("none", ""),
+                    random_colours=args.random_colours,
                     progress_bar=False,
                 )
             )

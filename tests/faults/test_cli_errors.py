@@ -37,6 +37,16 @@ def test_out_onto_an_existing_file(command, tmp_path, fails_cleanly):
     assert existing.read_text() == "keep me"
 
 
+def test_random_colours_named_or_refused(tmp_path, fails_cleanly):
+    from buds.cli.options import random_colours
+
+    assert [random_colours(t) for t in ("none", "table", "all")] == ["", "table", "all"]
+    out = tmp_path / "k.hdf5"
+    argv = ["collect", "--task", "marker_cap", "--kind", "keypoint", "--out", out, "--random-colours", "purple"]
+    fails_cleanly(*argv, expect=("--random-colours", "purple", "none, table, all"))
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("steps", ["-1", "0"])
 def test_bench_steps_must_be_a_count(steps, fails_cleanly):
     fails_cleanly("bench", "sim", "--steps", steps, expect=("--steps", steps))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from buds.cli.options import count, image_size, new_file, nonnegative, workers
+from buds.cli.options import RANDOM_COLOURS_CHOICES, count, image_size, new_file, nonnegative, random_colours, workers
 
 NAME = "collect"
 HELP = "record a dataset in simulation (acting, keypoint, grasp, restab, stabilizer or bimanual)"
@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--random-colours",
-        choices=("none", "table", "all"),
+        type=random_colours,
+        metavar=RANDOM_COLOURS_CHOICES,
         default=None,
         help="keypoint and grasp sets: table, a random table tint per episode (never grey, white or black); "
         "all, also random colours for the task's own parts (jacket_zip: slider and cloth, never an unseen "
@@ -84,7 +85,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             ray=args.ray,
             actor=args.actor,
-            random_colours=None if args.random_colours is None else args.random_colours.replace("none", ""),
+            random_colours=args.random_colours,
             progress_bar=not args.no_progress,
         )
     )

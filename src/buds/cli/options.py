@@ -107,3 +107,17 @@ def new_file(text: str) -> Path | str:
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} is a folder; give a file path")
     return path
+
+
+RANDOM_COLOURS_CHOICES = "{none,table,all}"  # metavar of --random-colours
+
+
+def random_colours(text: str) -> str:
+    """``--random-colours``: ``none``, ``table`` or ``all``, as :data:`buds.taskspec.RANDOM_COLOURS` spells them
+    (``none`` is ``""``)."""
+    from buds.taskspec import RANDOM_COLOURS
+
+    value = "" if text == "none" else text
+    if value not in RANDOM_COLOURS:
+        raise argparse.ArgumentTypeError(f"{text!r}; choose one of none, table, all")
+    return value
