@@ -43,8 +43,8 @@ class ClassifierRestab:
         self.threshold = float(net.threshold)
 
     def probability(self, obs: dict[str, np.ndarray]) -> float:
-        ee_pose = obs[keys.EE_POSE] if self.net.config.point_crops or self.net.config.tcp_offset else None
-        return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras}, ee_pose)
+        # the network decides whether it reads the pose (point crops, the TCP offset) and says so if it is missing
+        return self.net.predict({c: obs[keys.image_key(c)] for c in self.cameras}, obs.get(keys.EE_POSE))
 
 
 def load_checkpoint(path: str | os.PathLike, expected_class: type):
