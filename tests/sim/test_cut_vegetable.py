@@ -8,7 +8,7 @@ import pytest
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
-from buds.sim.tasks.cut_vegetable import BLADE_CLEAR_M, BOARD_TOP_M, VEGETABLES, CutExpert, CutVegetable
+from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
 from buds.sim.workcell import SIDE_POS
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps
@@ -61,8 +61,7 @@ def test_after_a_long_second_piece_the_last_cut_leaves_room_for_the_hold():
     env.close()
     gaps = [gap for gap, _, _, _ in cuts]
     assert result.progress >= 0.95, (result, cuts)
-    # 2.5-3 cm (the blade aims 4.8 cm on, between two 5 mm gaps), then less than the nominal 2 cm
-    assert gaps[1] - gaps[0] in (5, 6) and gaps[2] - gaps[1] < 4, gaps
+    assert gaps[1] - gaps[0] == 5 and gaps[2] - gaps[1] < 4, gaps  # 2.5 cm, then less than the nominal 2 cm
 
 
 def test_next_cut_line_is_a_nominal_piece_on_unless_the_hold_would_not_fit():
@@ -146,71 +145,6 @@ def test_the_knife_waits_out_of_view_while_the_stabilizer_restabilizes_then_come
         assert np.linalg.norm(changes[back][1] - changes[k][2]) < 0.003  # the pose it was commanded to
     assert len(seen_in_front) == 3 and max(seen_in_front) < 0.005, seen_in_front  # no arm over the vegetable
     env.close()
-
-
-def _knife_trace(late_restab=None, rest_steps=0, seed=0):
-    """A scripted oracle episode; per control step (phase, knife tip height above the vegetable, cuts so far)."""
-    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
-    env.reset(seed=seed)
-    task: CutVegetable = env.task
-    robot = SimRobot(env, {})
-    top = BOARD_TOP_M + task.spec.height_m
-    steps: list[tuple[str, float, int]] = []
-    robot.roles.observers.append(
-        lambda obs, action, info: steps.append(
-            (robot.roles.phase, float(env.data.site_xpos[task._tip][2] - top), len(task.cuts))
-        )
-    )
-    expert = task.make_actor_expert(np.random.default_rng(seed + 7919))
-    result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late_restab, rest_steps=rest_steps)
-    env.close()
-    return result, steps
-
-
-def _act_runs(steps):
-    """(start, end) of each run of act steps."""
-    runs, start = [], None
-    for i, (phase, *_) in enumerate(steps + [("end", 0.0, 0)]):
-        if phase == "act" and start is None:
-            start = i
-        elif phase != "act" and start is not None:
-            runs.append((start, i))
-            start = None
-    return runs
-
-
-def test_a_late_restabilize_finds_the_knife_waiting_up_not_cutting_beside_the_old_hold():
-    """Restab rollouts keep acting 50 steps past the moment f^r should fire. The knife went straight back down
-    to the next line and cut it beside the stale hold (six lift-and-cut cycles in one such window); f^r learnt
-    its 1s from those few lifted frames, and π^a to cut again. It now waits, lifted, for the new hold."""
-    result, steps = _knife_trace(late_restab=(0, 50))
-    assert result.progress >= 0.95 and result.restabilizations == 2
-    start, end = _act_runs(steps)[0]
-    segment = steps[start:end]
-    assert segment[-1][2] == 1  # one cut before the first restabilize, however late it came
-    first_cut = next(i for i, s in enumerate(segment) if s[2] == 1)
-    up = [h for _, h, _ in segment[first_cut:]]
-    assert len(up) >= 50 and min(up[-50:]) > BLADE_CLEAR_M  # blade clear all through the delay: f^r's 1s
-
-
-def test_acting_demos_go_on_past_each_cut_with_the_knife_lifting_then_waiting():
-    """π^a acts until f^r fires, three or more steps after a cut at run time; demos that ended two steps after
-    the cut (a 5 cm lift) had shown it neither the lift nor what to do once up. With ``demo_rest_steps`` the
-    demo's segment goes on that many steps with the knife held up, and the lift spans several steps."""
-    rest = CutVegetable.demo_rest_steps
-    assert rest >= 3
-    _, without = _knife_trace()
-    result, steps = _knife_trace(rest_steps=rest)
-    assert result.progress >= 0.95 and result.restabilizations == 2
-    for trace, waits in ((without, 0), (steps, rest)):
-        for start, end in _act_runs(trace)[:2]:  # the two segments that end in a restabilize
-            heights = [h for _, h, _ in trace[start:end]]
-            clear = [h > BLADE_CLEAR_M for h in heights]
-            assert all(clear[-(waits + 1) :]) and not clear[-(waits + 2)], heights[-(waits + 4) :]
-            cut = next(i for i, s in enumerate(trace[start:end]) if s[2] > trace[start][2])
-            lift = len(heights) - cut - waits  # steps from the cut to the restabilize signal
-            assert lift >= 0.07 / CutExpert.LIFT_M, heights[cut:]
-            assert np.ptp(heights[-waits:]) < 0.01 if waits else True  # held in place (the arm settles by 7 mm)
 
 
 def test_variants_differ_in_dynamics_and_appearance():

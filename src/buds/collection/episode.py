@@ -144,10 +144,7 @@ def record_episode(config, job: tuple[int, int]) -> list[Item]:
     late = None
     if config.kind == "restab":  # delay the j-th restabilize so frames after the moment exist
         late = (index % env.task.restabilizations, RESTAB_FRAMES // 2)
-    rest = env.task.demo_rest_steps if config.kind == "acting" else 0
-    result = run_scripted_episode(
-        env, "oracle", expert, robot=robot, late_restab=late, acting=state.actor, rest_steps=rest
-    )
+    result = run_scripted_episode(env, "oracle", expert, robot=robot, late_restab=late, acting=state.actor)
     tape = _Tape()
     if config.kind in ("keypoint", "grasp"):
         _record_snapshots(config, env, tape, snapshots, seed)

@@ -73,11 +73,9 @@ def scripted_components(
     expert: ActorExpert,
     late_restab: tuple[int, int] | None = None,
     acting: Policy | None = None,
-    rest_steps: int = 0,
 ) -> tuple[Components, LoopConfig]:
     """The oracle parts and loop settings of a stabilizer condition (see the module docstring); ``acting``, a
-    learned π^a, acts instead of ``expert`` (and is reset after each restabilize, as in BUDS); ``rest_steps``: see
-    :func:`run_scripted_episode`."""
+    learned π^a, acts instead of ``expert`` (and is reset after each restabilize, as in BUDS)."""
     if condition not in CONDITIONS:
         raise UnknownNameError("stabilizer condition", condition, CONDITIONS)
     restab = OracleRestab(env) if late_restab is None else LateOracleRestab(env, *late_restab)
@@ -88,12 +86,7 @@ def scripted_components(
         grasp=OracleGraspPoint(env),
         restab=None if condition in ("none", "no_restab") else restab,
     )
-    config = replace(
-        SCRIPTED_LOOP,
-        stabilize=condition != "none",
-        reset_after_restab=acting is not None,
-        restab_consecutive=1 + int(rest_steps),
-    )
+    config = replace(SCRIPTED_LOOP, stabilize=condition != "none", reset_after_restab=acting is not None)
     return components, config
 
 
@@ -106,7 +99,6 @@ def run_scripted_episode(
     robot: SimRobot | None = None,
     late_restab: tuple[int, int] | None = None,
     acting: Policy | None = None,
-    rest_steps: int = 0,
 ) -> EpisodeResult:
     """Play one episode (after ``env.reset``) with the scripted actor under a stabilizer condition.
 
@@ -117,14 +109,12 @@ def run_scripted_episode(
         late_restab: ``(j, steps)``: when the ``j``-th restabilize (0-based) becomes needed, keep acting ``steps``
             more control steps first (restab datasets need frames after the moment, labelled 1).
         acting: a learned π^a that acts instead of ``expert`` (restab rollouts of the policy f^r will run beside).
-        rest_steps: restabilize only once the oracle has said so this many steps more, in a row: the actor acts on
-            past each sub-goal (acting demos of :attr:`~buds.sim.task.Task.demo_rest_steps`).
     """
     robot = robot or SimRobot(env, {}, budget=max_steps)
     if max_steps is not None:
         robot.budget = int(max_steps)
     robot.roles.observers.extend(observers or [])
-    components, config = scripted_components(env, condition, expert, late_restab, acting, rest_steps)
+    components, config = scripted_components(env, condition, expert, late_restab, acting)
     log = StabilizeActLoop(robot, components, config).run()
     if log.end_cause == EndCause.EXCEPTION.value:  # with oracle parts only a bug raises: never a quiet bad episode
         raise ScriptedEpisodeError(f"scripted {condition} episode of {env.task.name} raised: {log.reason}")

@@ -98,9 +98,6 @@ class Task(TaskSpec, abc.ABC):
             smoke test over every task checks it.
         demo_noise: the scripted actor's noise when it records acting demonstrations (fraction of each phase's
             speed; the clean action is the label, DART-style), chosen per task so the demos still succeed.
-        demo_rest_steps: control steps an acting demo goes on after each sub-goal, before its restabilize (the
-            oracle's restabilize signal held that long): at run time f^r fires some steps after the sub-goal and
-            π^a acts until then, so its demos show what the expert does there (Cut Vegetable: the knife waits up).
         tinted_parts: groups of geoms or flexes that point sets under ``CollectConfig.random_colours="all"``
             recolour per episode, one drawn colour a group, away from :meth:`unseen_colours`
             (:func:`buds.sim.workcell.random_part_tints`; Jacket Zip: its slider and its cloth, whose colours the
@@ -109,7 +106,6 @@ class Task(TaskSpec, abc.ABC):
 
     max_step_motion_m: ClassVar[float] = 0.05  # the arms' own limit per step: nothing they push moves faster
     demo_noise: ClassVar[float] = 0.0
-    demo_rest_steps: ClassVar[int] = 0
     tinted_parts: ClassVar[tuple[tuple[str, ...], ...]] = ()
 
     def unseen_colours(self) -> list[tuple[float, float, float]]:

@@ -197,7 +197,6 @@ class CutVegetable(Task):
     variants = ("train", "easy", "hard")
     max_steps = 330  # 300 for the cuts and holds, 30 for the knife stepping aside during the two restabilizes
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
-    demo_rest_steps = 10  # the knife waiting up after each cut: f^r fires at run time three or more steps after
     actor_pregrasped = True  # the knife is in the actor's gripper from the start
 
     def __init__(self, variant: str = "train", start: str | None = None):
@@ -464,11 +463,6 @@ class CutVegetable(Task):
 
     # --- progress and oracles ------------------------------------------------------------------------------
     @property
-    def hold_epoch(self) -> int:
-        """How many cuts had been made when the stabilizer last took hold."""
-        return self._hold_epoch
-
-    @property
     def cuts(self) -> list[tuple[int, bool, float, float]]:
         """Cuts so far: (gap index, good, motion of the vegetable next to the cut in m, twist in rad)."""
         return list(self._cuts)
@@ -560,22 +554,17 @@ def _wrap(a: np.ndarray | float) -> np.ndarray | float:
 
 
 class CutExpert(ActorExpert):
-    """Scripted knife: above the next cut line, down through the vegetable with a slicing stroke, up again, and
-    there it waits until the stabilizer holds the vegetable anew, as a cook waits for the other hand.
+    """Scripted knife: above the next cut line, down through the vegetable with a slicing stroke, up again.
 
     Closed loop on the simulator state: the cut line comes from the vegetable's current pose; the descent never
     commands the blade more than 4 mm below where it is (it does not crush what it cannot cut); a stalled blade
-    is lifted and tried again. The lift after a cut is at most ``LIFT_M`` a step and the knife then holds its
-    place while the old hold stands: before, it lifted in two steps and went straight back down to the next line,
-    so a restabilize that came late (f^r fires after three positive frames) found it cutting again beside the
-    stale hold, and π^a, whose demos ended two steps after each cut, had seen neither the lift nor the wait.
+    is lifted and tried again.
     """
 
     DESCENT_M = 0.003
     STROKE_M = 0.008
     APPROACH_M = 0.02
     RETREAT_M = 0.03
-    LIFT_M = 0.02  # per step: the lift after a cut spans 4-5 steps of a demo, not 2
 
     def __init__(self, rng: np.random.Generator, noise: float = 0.0):
         super().__init__(rng, noise)
@@ -628,12 +617,6 @@ class CutExpert(ActorExpert):
             if self._lift_goal is None:
                 self._lift_goal = np.array([tip[0] + self.RETREAT_M, tip[1], top + BLADE_CLEAR_M + 0.01])
             a = self._lift_goal - tip
-            a *= min(1.0, self.LIFT_M / max(float(np.linalg.norm(a)), 1e-9))
-            if np.linalg.norm(self._lift_goal - tip) < 0.003:
-                self._phase = "wait"
-        if self._phase == "wait":  # up where the lift ended, until the stabilizer has taken hold after the cut
-            if task.hold_epoch >= len(task.cuts) or len(task.cuts) >= N_CUTS:
+            if np.linalg.norm(a) < 0.003:
                 self._phase, self._lift_goal = "approach", None
-            else:
-                a = self._lift_goal - tip
         return self._noisy(a, 0.05)
