@@ -8,7 +8,7 @@ import pytest
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
-from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
+from buds.sim.tasks.cut_vegetable import BOARD_TOP_M, VEGETABLES, CutVegetable
 from buds.sim.workcell import SIDE_POS
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps
@@ -62,6 +62,37 @@ def test_after_a_long_second_piece_the_last_cut_leaves_room_for_the_hold():
     gaps = [gap for gap, _, _, _ in cuts]
     assert result.progress >= 0.95, (result, cuts)
     assert gaps[1] - gaps[0] == 5 and gaps[2] - gaps[1] < 4, gaps  # 2.5 cm, then less than the nominal 2 cm
+
+
+def test_the_knife_slows_down_as_it_nears_the_cut_line():
+    """The expert's approach commands half the remaining way each step, not all of it. With the whole way a step
+    (5 cm at most), the demos went from full speed to a stop in one step above the vegetable, and π^a, a step
+    late, drove the blade through the vegetable at full speed onto the board (docs/learning.md)."""
+    env = BudsEnv("cut_vegetable", cameras=(), depth=False)
+    env.reset(seed=0)
+    task: CutVegetable = env.task
+    expert = task.make_actor_expert(np.random.default_rng(0))
+    act, steps = expert.action, []  # (remaining way to the point above the line, commanded step), approaching
+
+    def action(env_):
+        if expert._phase == "approach":
+            line = task.point_at_arc(env_, task.next_cut_arc())
+            goal = np.array([line[0], line[1], BOARD_TOP_M + task.spec.height_m + expert.APPROACH_M])
+            remaining = float(np.linalg.norm(goal - env_.data.site_xpos[task._tip]))
+            a = act(env_)
+            steps.append((remaining, float(np.linalg.norm(expert.clean_action))))
+            return a
+        return act(env_)
+
+    expert.action = action
+    result = run_scripted_episode(env, "oracle", expert)
+    env.close()
+    assert result.progress >= 0.95
+    way, step = np.array(steps).T
+    near = way < 0.05  # below the 5 cm clip of a step
+    assert near.sum() > 10
+    assert np.all(step[near] <= 0.5 * way[near] + 1e-6), np.c_[way, step][near]
+    assert np.any(step[near] > 0.4 * way[near])  # and not much less: the approach still arrives
 
 
 def test_next_cut_line_is_a_nominal_piece_on_unless_the_hold_would_not_fit():

@@ -556,15 +556,17 @@ def _wrap(a: np.ndarray | float) -> np.ndarray | float:
 class CutExpert(ActorExpert):
     """Scripted knife: above the next cut line, down through the vegetable with a slicing stroke, up again.
 
-    Closed loop on the simulator state: the cut line comes from the vegetable's current pose; the descent never
-    commands the blade more than 4 mm below where it is (it does not crush what it cannot cut); a stalled blade
-    is lifted and tried again.
+    Closed loop on the simulator state: the cut line comes from the vegetable's current pose; the approach
+    commands a fixed fraction of the remaining way each step (``APPROACH_GAIN``), so it slows down as it nears
+    the point above the line; the descent never commands the blade more than 4 mm below where it is (it does
+    not crush what it cannot cut); a stalled blade is lifted and tried again.
     """
 
     DESCENT_M = 0.003
     STROKE_M = 0.008
     APPROACH_M = 0.02
     RETREAT_M = 0.03
+    APPROACH_GAIN = 0.5
 
     def __init__(self, rng: np.random.Generator, noise: float = 0.0):
         super().__init__(rng, noise)
@@ -596,7 +598,7 @@ class CutExpert(ActorExpert):
             line = task.point_at_arc(env, task.next_cut_arc())
             goal = np.array([line[0], line[1], top + self.APPROACH_M])
             err = goal - tip
-            a = err
+            a = self.APPROACH_GAIN * err
             if np.linalg.norm(err) < 0.002:
                 self._phase, self._t, self._stall, self._best_z = "descend", 0, 0, np.inf
                 self._n_cuts = len(task.cuts)
