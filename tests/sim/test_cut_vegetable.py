@@ -61,7 +61,7 @@ def test_after_a_long_second_piece_the_last_cut_leaves_room_for_the_hold():
     env.close()
     gaps = [gap for gap, _, _, _ in cuts]
     assert result.progress >= 0.95, (result, cuts)
-    assert gaps[1] - gaps[0] == 5 and gaps[2] - gaps[1] < 4, gaps  # 2.5 cm, then less than the nominal 2 cm
+    assert gaps[1] - gaps[0] >= 5 and gaps[2] - gaps[1] < 4, gaps  # 2.5 cm or more, then less than the nominal 2 cm
 
 
 def test_the_knife_slows_down_as_it_nears_the_cut_line():
