@@ -8,7 +8,7 @@ import pytest
 from buds.runtime.scripted import run_scripted_episode
 from buds.runtime.sim_robot import SimRobot
 from buds.sim.env import BudsEnv
-from buds.sim.tasks.cut_vegetable import BOARD_TOP_M, VEGETABLES, CutVegetable
+from buds.sim.tasks.cut_vegetable import VEGETABLES, CutVegetable
 from buds.sim.workcell import SIDE_POS
 
 MAX_STEP_DISPLACEMENT_M = 0.03  # per control step: pieces slide, nothing jumps
@@ -76,9 +76,7 @@ def test_the_knife_slows_down_as_it_nears_the_cut_line():
 
     def action(env_):
         if expert._phase == "approach":
-            line = task.point_at_arc(env_, task.next_cut_arc())
-            goal = np.array([line[0], line[1], BOARD_TOP_M + task.spec.height_m + expert.APPROACH_M])
-            remaining = float(np.linalg.norm(goal - env_.data.site_xpos[task._tip]))
+            remaining = float(np.linalg.norm(expert.approach_goal(env_) - env_.data.site_xpos[task._tip]))
             a = act(env_)
             steps.append((remaining, float(np.linalg.norm(expert.clean_action))))
             return a

@@ -581,6 +581,12 @@ class CutExpert(ActorExpert):
     def reset(self, env: Scene) -> None:
         self._phase = "approach"
 
+    def approach_goal(self, env: Scene) -> np.ndarray:
+        """Where the approach takes the blade tip: ``APPROACH_M`` above the vegetable, over the next cut line."""
+        task: CutVegetable = env.task  # type: ignore[assignment]
+        line = task.point_at_arc(env, task.next_cut_arc())
+        return np.array([line[0], line[1], BOARD_TOP_M + task.spec.height_m + self.APPROACH_M])
+
     def action(self, env: Scene) -> np.ndarray:
         task: CutVegetable = env.task  # type: ignore[assignment]
         arm = task.actor_arm
@@ -595,9 +601,7 @@ class CutExpert(ActorExpert):
             self._n_cuts = len(task.cuts)
             self._phase = "lift"
         if self._phase == "approach":
-            line = task.point_at_arc(env, task.next_cut_arc())
-            goal = np.array([line[0], line[1], top + self.APPROACH_M])
-            err = goal - tip
+            err = self.approach_goal(env) - tip
             a = self.APPROACH_GAIN * err
             if np.linalg.norm(err) < 0.002:
                 self._phase, self._t, self._stall, self._best_z = "descend", 0, 0, np.inf
