@@ -46,8 +46,8 @@ def main() -> None:
     only = {k: v for k, v in MODELS.items() if k in wanted}
     real = items_module.models_for
 
-    def chosen_models(t: str, methods: tuple[str, ...] = ()) -> dict:
-        return {k: v for k, v in real(t, methods).items() if k in only}
+    def chosen_models(t: str, methods: tuple[str, ...] = (), demos=(), rollouts: int | None = None) -> dict:
+        return {k: v for k, v in real(t, methods, demos, rollouts).items() if k in only}
 
     items_module.models_for = chosen_models  # train only --models
     overrides = {kind: {"epochs": args.epochs} for kind, _ in MODELS.values()} if args.epochs else {}
@@ -55,7 +55,7 @@ def main() -> None:
         jobs, threads = (int(x) for x in spec.split("x"))
         with tempfile.TemporaryDirectory(prefix="buds_bench_jobs_") as tmp:
             config = ReproduceConfig(tasks=(task,), preset=args.preset, out=Path(tmp), jobs=jobs, train_threads=threads,
-                                     progress=False, overrides=overrides)  # fmt: skip
+                                     progress=False, overrides=overrides, restab_actor_rollouts=0)  # fmt: skip
             load_before = os.getloadavg()
             clock = Clock()
             progress = PipelineProgress([], {}, enabled=False)

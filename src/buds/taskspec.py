@@ -86,6 +86,11 @@ class TaskSpec:
         restab_tcp_offset: the quick preset's f^r also reads the arms' TCP offset (``RestabTrainConfig.tcp_offset``,
             :func:`buds.keys.tcp_offset`: where the actor is relative to the stabilizer), beside its images. The
             paper preset reads images only.
+        restab_actor_rollouts: rollouts of the learned π^a that ``buds reproduce`` adds to f^r's scripted ones
+            (``0``: none, the paper's 20 demonstration rollouts only). With N > 0, f^r trains after π^a (after
+            its selection by rollouts) on the scripted set and N rollouts in which that π^a acts beside the oracle
+            stabilizer, labelled by the oracle (DAgger-style: f^r sees the frames of the policy it runs beside).
+            Cut Vegetable sets 20 (docs/learning.md, twenty-fifth pass). ``--restab-actor-rollouts`` overrides it.
         actor_space: ``"xyz"`` (Δ position) or ``"rpy"`` (Δ roll, pitch, yaw; Pepper Grinder).
         stabilizer_arm, actor_arm: which physical arm plays each role (the actor carries the wrist camera).
         variants: object variants this task offers; ``"train"`` first.
@@ -111,6 +116,7 @@ class TaskSpec:
     acting_crops: ClassVar[tuple] = ()
     restab_point_crops: ClassVar[tuple] = ()
     restab_tcp_offset: ClassVar[bool] = False
+    restab_actor_rollouts: ClassVar[int] = 0
     actor_space: ClassVar[str] = "xyz"
     stabilizer_arm: ClassVar[str] = "left"
     actor_arm: ClassVar[str] = "right"

@@ -25,7 +25,9 @@ def one_keypoint_item(monkeypatch):
     from buds.pipeline.items import StageItem
 
     items = [StageItem("collect", "marker_cap", "keypoint", "keypoint", 9)]
-    monkeypatch.setattr(reproduce, "collect_items", lambda config, task: items)
+    monkeypatch.setattr(
+        reproduce, "collect_items", lambda config, task, after_acting: items if not after_acting else []
+    )
     return reproduce
 
 

@@ -32,7 +32,9 @@ def test_rows_follow_the_tasks_starts_and_tags():
 def test_chosen_methods_collect_and_train_only_what_they_load():
     assert set(models_for("marker_cap", ("buds",))) == {"keypoint", "grasp", "restab", "acting"}
     assert set(datasets_for("marker_cap", ("buds",))) == {"keypoint", "grasp", "restab", "acting_40"}
-    assert set(models_for("cut_vegetable", ("buds-40demo",))) == {"keypoint", "restab", "acting_40"}
+    assert set(models_for("cut_vegetable", ("buds-40demo",), rollouts=0)) == {"keypoint", "restab", "acting_40"}
+    # Cut Vegetable's f^r trains on rollouts of the 20-demo π^a too (TaskSpec.restab_actor_rollouts).
+    assert set(models_for("cut_vegetable", ("buds-40demo",))) == {"keypoint", "restab", "acting", "acting_40"}
     assert models_for("marker_cap", ("oracle",)) == {} and datasets_for("marker_cap", ("oracle",)) == {}
     assert set(models_for("marker_cap", ("monolithic",))) == {"monolithic"}
 

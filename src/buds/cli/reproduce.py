@@ -70,6 +70,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="BUDS trials per π^a candidate of that selection (default 20; tiny: 2)",
     )
     p.add_argument(
+        "--restab-actor-rollouts",
+        type=nonnegative,
+        default=None,
+        metavar="N",
+        help="rollouts of the trained π^a added to f^r's 20 scripted ones, f^r training after π^a (default: the "
+        "task's, Cut Vegetable 20, the others 0; 0: scripted rollouts only, as the paper)",
+    )
+    p.add_argument(
         "--jobs",
         type=workers,
         default=1,
@@ -115,6 +123,7 @@ def main(args: argparse.Namespace) -> int:
         demos=args.demos,
         acting_seeds=args.acting_seeds,
         selection_trials=args.selection_trials,
+        restab_actor_rollouts=args.restab_actor_rollouts,
     )
     if args.dry_run:
         from buds.pipeline.dryrun import plan_text

@@ -94,6 +94,7 @@ def episode_plan(config) -> EpisodePlan:
         "control_hz": 10,
         "kind": config.kind,
         "random_colours": config.random_colours,
+        **({"actor": str(config.actor)} if config.actor else {}),  # the π^a that acted (restab rollouts)
     }
     return EpisodePlan(tuple(record_cameras), tuple(obs_cameras), tuple(variants), float(noise), meta)
 

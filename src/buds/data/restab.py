@@ -182,3 +182,57 @@ def read_restab_set(path: str | os.PathLike, cameras: list[str] | None = None) -
             calibration=json.loads(data.attrs[CALIBRATION]) if CALIBRATION in data.attrs else None,
             stabilizer_arm=data.attrs.get(STABILIZER_ARM),
         )
+
+
+UNION_SAME = ("cameras", CALIBRATION, STABILIZER_ARM)  # data attributes every part of a union must share
+
+
+def write_restab_union(sources: list[str | os.PathLike], dst: str | os.PathLike) -> int:
+    """Write a new restab set ``dst`` holding every rollout of ``sources``, in order (f^r's scripted rollouts
+    and those of the learned π^a, :attr:`buds.taskspec.TaskSpec.restab_actor_rollouts`); returns its rollouts.
+
+    The data attributes are the first source's, plus ``union_of`` (each source's file name and rollout count).
+    The file appears whole or not at all (written under a temporary name, then renamed).
+
+    Raises:
+        DatasetError: a source is not a restab set, or differs from the first in cameras, calibration or
+            stabilizer arm (its images would not be those of one camera set-up).
+    """
+    import json
+
+    dst = os.fspath(dst)
+    tmp = f"{dst}.tmp{os.getpid()}"
+    parts = []
+    try:
+        with h5py.File(tmp, "w") as out:
+            index = 0
+            for k, src in enumerate(sources):
+                with open_dataset(src, "restab") as f:
+                    data = f[keys.DATA]
+                    if k == 0:
+                        for name, value in f.attrs.items():
+                            out.attrs[name] = value
+                        target = out.create_group(keys.DATA)
+                        for name, value in data.attrs.items():
+                            target.attrs[name] = value
+                        first = {a: data.attrs.get(a) for a in UNION_SAME}
+                    differs = [a for a in UNION_SAME if data.attrs.get(a) != first[a]]
+                    if differs:
+                        raise DatasetError(
+                            f"{src}: its {', '.join(differs)} differ from {sources[0]}'s; a union of restab sets "
+                            f"needs one camera set-up: collect both with the same task, cameras and image size"
+                        )
+                    names = sorted(
+                        (n for n in data if n.startswith(keys.EPISODE_PREFIX)), key=lambda n: int(n.split("_")[-1])
+                    )
+                    for name in names:
+                        f.copy(data[name], target, name=f"{keys.EPISODE_PREFIX}{index}")
+                        index += 1
+                    parts.append({"file": os.path.basename(os.fspath(src)), "rollouts": len(names)})
+            target.attrs[keys.TOTAL] = sum(int(target[n].attrs.get(keys.NUM_SAMPLES, 0)) for n in target)
+            target.attrs["union_of"] = json.dumps(parts)
+        os.replace(tmp, dst)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return index

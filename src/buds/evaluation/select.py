@@ -41,6 +41,8 @@ class SelectConfig:
         workers: parallel processes per evaluation.
         width, height: camera image size of the evaluations (the size the candidates and the report's rows use).
         ray: a Ray cluster's address for the evaluations (``EvalConfig.ray``; empty: this machine).
+        method: the method each candidate is evaluated in (``buds``; ``buds+oracle-restab`` where f^r is trained
+            after π^a on its rollouts, so none exists yet): one that loads ``part``.
     """
 
     task: str
@@ -54,10 +56,18 @@ class SelectConfig:
     width: int = 160
     height: int = 120
     ray: str = ""
+    method: str = "buds"
 
     def __post_init__(self):
+        from buds.pipeline.plan import parts_loaded
+
         if self.part not in PARTS:
             raise ConfigError(f"SelectConfig.part={self.part!r}; allowed: {', '.join(PARTS)}")
+        if self.part not in parts_loaded(self.method):
+            raise ConfigError(
+                f"SelectConfig.method={self.method!r} does not load the {self.part} part it would select; "
+                f"use buds or a buds+oracle-<other part> method"
+            )
         if len(self.candidates) < 2:
             raise ConfigError(f"give at least two candidates to select from (got {len(self.candidates)})")
         if self.trials < 1:
@@ -88,7 +98,7 @@ def select_part(config: SelectConfig) -> dict:
             result = evaluate(
                 EvalConfig(
                     task=config.task,
-                    method="buds",
+                    method=config.method,
                     models=str(root),
                     trials=config.trials,
                     workers=config.workers,
@@ -110,6 +120,7 @@ def select_part(config: SelectConfig) -> dict:
     record = {
         "task": config.task,
         "part": config.part,
+        "method": config.method,
         "chosen": scores[best]["candidate"],
         "seeds": [EVAL_SEED_BASE + config.seed_offset, EVAL_SEED_BASE + config.seed_offset + config.trials],  # [a, b)
         "trials": config.trials,

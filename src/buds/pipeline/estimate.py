@@ -39,6 +39,7 @@ COLLECT_S_PER_ITEM = {
     "restab": 7.3,
     "stabilizer": 1.8,
     "subset": 0.05,
+    "union": 0.05,  # f^r's scripted and π^a rollouts joined into one set: a copy
 }
 # Where a task's physics makes collection much slower than Marker Cap's: CPU seconds per item of its from-scratch
 # run (Jacket Zip: the nineteenth pass's run C, 35b0dd7, 2 workers; its cloth settles before every image).

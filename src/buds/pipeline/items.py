@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from buds.pipeline.plan import (
+    AFTER_ACTING,
     SELECT_KIND,
     Row,
     acting_candidates,
@@ -64,31 +65,41 @@ class StageItem:
         return f"{self.stage} {self.task}/{self.name}"
 
 
-def collect_items(config: ReproduceConfig, task: str) -> list[StageItem]:
+def collect_items(config: ReproduceConfig, task: str, after_acting: bool | None = None) -> list[StageItem]:
     """The datasets of ``task``, then the acting sets cut from acting_40 (``acting``, and ``acting_<N>`` per N of
-    ``config.demos``) that its models train on."""
-    methods, demos = config.only_methods, config.demos
+    ``config.demos``) that its models train on. ``after_acting``: only those that need the trained π^a
+    (:data:`~buds.pipeline.plan.AFTER_ACTING`: f^r's rollouts of π^a and the set that joins them to the scripted
+    ones; True) or only the others (False); None: all, in the order the run makes them."""
+    if after_acting is None:
+        return collect_items(config, task, False) + collect_items(config, task, True)
+    methods, demos, rollouts = config.only_methods, config.demos, config.restab_actor_rollouts
     items = [
         StageItem("collect", task, name, kind, dataset_size(config.preset, n))
-        for name, (kind, n) in datasets_for(task, methods, demos).items()
+        for name, (kind, n) in datasets_for(task, methods, demos, rollouts).items()
     ]
     items += [
         StageItem("collect", task, name, "subset", dataset_size(config.preset, n))
-        for name, n in subsets_for(task, methods, demos).items()
+        for name, n in subsets_for(task, methods, demos, rollouts).items()
     ]
-    return items
+    return [i for i in items if (i.name in AFTER_ACTING) == after_acting]
 
 
-def train_items(config: ReproduceConfig, task: str) -> list[StageItem]:
-    """The models of ``task``; ``kind`` is the training kind, ``name`` the run folder.
+def train_items(config: ReproduceConfig, task: str, after_acting: bool | None = None) -> list[StageItem]:
+    """The models of ``task``; ``kind`` is the training kind, ``name`` the run folder. ``after_acting``: only the
+    models whose dataset needs the trained π^a (f^r on ``restab_mixed``; True) or only the others (False); None:
+    all, in the order the run makes them.
 
     With ``config.acting_seeds`` K > 1, π^a (``acting``) is K candidates, one per training seed
     (``acting_seed0`` ..., kind ``acting``), and then the item ``acting`` of kind ``select``, which keeps the one
     BUDS does best with on the selection seeds (:mod:`buds.evaluation.select`); it comes after every training.
     """
-    models = models_for(task, config.only_methods, config.demos)
+    if after_acting is None:
+        return train_items(config, task, False) + train_items(config, task, True)
+    models = models_for(task, config.only_methods, config.demos, config.restab_actor_rollouts)
     items, select = [], []
-    for name, (kind, _) in models.items():
+    for name, (kind, dataset) in models.items():
+        if (dataset in AFTER_ACTING) != after_acting:
+            continue
         if name == "acting" and config.acting_seeds > 1:
             items += [StageItem("train", task, c, kind) for c in acting_candidates(config.acting_seeds)]
             select.append(StageItem("train", task, name, SELECT_KIND))
@@ -106,10 +117,13 @@ def eval_items(config: ReproduceConfig, task: str) -> list[StageItem]:
 
 
 def stage_items(config: ReproduceConfig) -> list[StageItem]:
-    """Every item of the run, in order: per task its collections, then its trainings, then its evaluations."""
+    """Every item of the run, in order: per task its collections, then its trainings, then those that need the
+    trained π^a (f^r's rollouts of π^a, f^r on them), then its evaluations."""
     items: list[StageItem] = []
     for task in config.task_list:
-        items += collect_items(config, task) + train_items(config, task) + eval_items(config, task)
+        for after_acting in (False, True):
+            items += collect_items(config, task, after_acting) + train_items(config, task, after_acting)
+        items += eval_items(config, task)
     return items
 
 

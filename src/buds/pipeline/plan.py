@@ -49,6 +49,20 @@ MODELS = {
 }
 
 
+# f^r's set with π^a's rollouts (TaskSpec.restab_actor_rollouts N > 0): ``restab_actor`` holds N rollouts in which
+# the kept π^a acts (collected after π^a is trained and selected), ``restab_mixed`` the scripted ``restab`` set and
+# those together (written from the two, kind ``union``); f^r (``restab``) trains on ``restab_mixed``.
+ACTOR_ROLLOUTS, MIXED = "restab_actor", "restab_mixed"
+UNION_KIND = "union"
+AFTER_ACTING = (ACTOR_ROLLOUTS, MIXED)  # datasets that need the trained π^a
+
+
+def actor_rollouts(task: str, override: int | None = None) -> int:
+    """π^a rollouts added to f^r's set of ``task``: ``override`` (``--restab-actor-rollouts``) if given, else the
+    task's :attr:`~buds.taskspec.TaskSpec.restab_actor_rollouts`."""
+    return task_class(task).restab_actor_rollouts if override is None else override
+
+
 SELECT_KIND = "select"  # the train item that keeps the best of π^a's training seeds (``acting_seeds`` > 1)
 MAX_ACTING_SEEDS = 8
 
@@ -86,18 +100,25 @@ def acting_sets(demos: tuple[int, ...] = ()) -> dict[str, int]:
     return {acting_part(n): n for n in (ACTING_DEMOS, *demos) if n != DATASETS["acting_40"][1]}
 
 
-def models_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, tuple[str, str]]:
+def models_for(
+    task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = (), rollouts: int | None = None
+) -> dict[str, tuple[str, str]]:
     """:data:`MODELS` of ``task``: no ``grasp`` model when its actor holds its tool from the start (Cut Vegetable);
-    with ``methods``, only the models those methods load (:func:`buds.evaluation.methods.model_parts`). ``demos``
-    adds π^a on the first N demos for each N (``acting_<N>``; 20 and 40 are ``acting`` and ``acting_40``), with
-    what the curve's rows (:func:`curve_rows`) load."""
+    with ``methods``, only the models those methods load (:func:`buds.evaluation.methods.model_parts`), and π^a
+    too where f^r trains on its rollouts. ``demos`` adds π^a on the first N demos for each N (``acting_<N>``; 20
+    and 40 are ``acting`` and ``acting_40``), with what the curve's rows (:func:`curve_rows`) load. With
+    :func:`actor_rollouts` (``rollouts`` overrides the task's) > 0, f^r trains on :data:`MIXED`."""
     from buds.evaluation.methods import acting_part, demo_method
 
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
+    if actor_rollouts(task, rollouts) > 0:
+        models["restab"] = ("restab", MIXED)
     for n in demos:
         models.setdefault(acting_part(n), ("acting", acting_part(n)))
     if methods:
         needed = {part for m in (*methods, *map(demo_method, demos)) for part in parts_loaded(m)}
+        if "restab" in needed and models["restab"][1] == MIXED:
+            needed.add("acting")  # f^r's set holds π^a's rollouts
         models = {k: v for k, v in models.items() if k in needed}
     return models
 
@@ -112,18 +133,33 @@ def parts_loaded(method: str) -> tuple[str, ...]:
     return (*model_parts(method), *(OPTIONAL_PARTS if method not in no_grasp else ()))
 
 
-def subsets_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, int]:
+def subsets_for(
+    task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = (), rollouts: int | None = None
+) -> dict[str, int]:
     """:func:`acting_sets` the models of :func:`models_for` train on."""
-    used = {dataset for _, dataset in models_for(task, methods, demos).values()}
+    used = {dataset for _, dataset in models_for(task, methods, demos, rollouts).values()}
     return {k: n for k, n in acting_sets(demos).items() if k in used}
 
 
-def datasets_for(task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = ()) -> dict[str, tuple[str, int]]:
+def datasets_for(
+    task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = (), rollouts: int | None = None
+) -> dict[str, tuple[str, int]]:
     """:data:`DATASETS` the models of :func:`models_for` train on, ``acting_40`` also when only a set cut from it
-    (:func:`subsets_for`) is."""
-    used = {dataset for _, dataset in models_for(task, methods, demos).values()}
-    cut = bool(subsets_for(task, methods, demos))
-    return {k: v for k, v in DATASETS.items() if k in used or (k == "acting_40" and cut)}
+    (:func:`subsets_for`) is; where f^r trains on :data:`MIXED`, the scripted ``restab`` set, then
+    :data:`ACTOR_ROLLOUTS` (kind ``restab``, :func:`actor_rollouts` of them) and :data:`MIXED` (kind
+    :data:`UNION_KIND`, the two together), last."""
+    used = {dataset for _, dataset in models_for(task, methods, demos, rollouts).values()}
+    cut = bool(subsets_for(task, methods, demos, rollouts))
+    sets = {
+        k: v
+        for k, v in DATASETS.items()
+        if k in used or (k == "acting_40" and cut) or (k == "restab" and MIXED in used)
+    }
+    if MIXED in used:
+        n = actor_rollouts(task, rollouts)
+        sets[ACTOR_ROLLOUTS] = ("restab", n)
+        sets[MIXED] = (UNION_KIND, DATASETS["restab"][1] + n)
+    return sets
 
 
 @dataclass(frozen=True)

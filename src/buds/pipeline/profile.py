@@ -163,10 +163,11 @@ def _collect_units(config: ReproduceConfig, task: str, tmp: Path) -> dict[str, d
     from buds.collection import CollectConfig
     from buds.collection import run as collect
     from buds.pipeline.items import collect_items
+    from buds.pipeline.plan import ACTOR_ROLLOUTS, UNION_KIND
 
     units = {}
     for item in collect_items(config, task):
-        if item.kind == "subset":
+        if item.kind in ("subset", UNION_KIND) or item.name == ACTOR_ROLLOUTS:  # copies; a restab rollout as restab's
             continue
         fields = {f.name for f in dataclasses.fields(CollectConfig)}
         kwargs = dict(task=task, kind=item.kind, out=tmp / f"{item.name}.hdf5", n=1, width=config.width,

@@ -264,7 +264,11 @@ def selection_section(results: dict, tasks: tuple[str, ...]) -> str:
             + (" (kept)" if c["candidate"] == record["chosen"] else "")
             for c in record["candidates"]
         )
-        lines.append(f"- {row_title(task)}: {cells}")
+        method = record.get("method", "buds")
+        after = (
+            f" — in `{method}`: f^r trains after this selection, on the kept π^a's rollouts" if method != "buds" else ""
+        )
+        lines.append(f"- {row_title(task)}: {cells}{after}")
     if not lines:
         return ""
     first, stop = chosen[next(t for t in tasks if t in chosen)]["seeds"]

@@ -47,9 +47,13 @@ from buds.pipeline.items import (
     train_items,
 )
 from buds.pipeline.plan import (
+    ACTOR_ROLLOUTS,
+    DATASETS,
     DEFAULT_TASK,
     MAX_ACTING_SEEDS,
+    MIXED,
     SELECT_KIND,
+    UNION_KIND,
     Row,
     benchmark_tasks,
     candidate_seed,
@@ -101,6 +105,10 @@ class ReproduceConfig:
         acting_seeds: K > 1: train π^a with K seeds (0 .. K-1) and keep the one BUDS does best with on the
             selection seeds 101000+ (never the report's); 1: one π^a, seed 0, as before.
         selection_trials: BUDS trials per candidate of that selection (None: 20; tiny: 2).
+        restab_actor_rollouts: rollouts of the trained (and selected) π^a added to f^r's scripted ones, f^r then
+            training after π^a (:attr:`buds.taskspec.TaskSpec.restab_actor_rollouts`; π^a's selection then runs
+            BUDS with the oracle f^r). None: each task's own (Cut Vegetable 20, the others 0); 0: the scripted
+            rollouts only, as the paper.
     """
 
     tasks: tuple[str, ...] = (DEFAULT_TASK,)
@@ -122,6 +130,7 @@ class ReproduceConfig:
     demos: tuple[int, ...] = ()
     acting_seeds: int = 1
     selection_trials: int | None = None
+    restab_actor_rollouts: int | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -143,6 +152,11 @@ class ReproduceConfig:
             )
         if self.selection_trials is not None and self.selection_trials < 1:
             raise ConfigError(f"ReproduceConfig.selection_trials={self.selection_trials} must be ≥ 1")
+        if self.restab_actor_rollouts is not None and self.restab_actor_rollouts < 0:
+            raise ConfigError(
+                f"ReproduceConfig.restab_actor_rollouts={self.restab_actor_rollouts} must be ≥ 0 (0: f^r on the "
+                f"scripted rollouts only, as the paper; None: each task's own)"
+            )
         if self.trials is not None and self.trials < 1:
             raise ConfigError(f"ReproduceConfig.trials={self.trials} must be ≥ 1 (None: the preset's)")
         object.__setattr__(self, "demos", check_demos(tuple(self.demos)))
@@ -180,16 +194,22 @@ def _engine_fields(cls, config: ReproduceConfig) -> dict:
     return engine
 
 
-def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | None = None) -> dict[str, Path]:
-    """Every dataset of ``task``; returns name -> file."""
+def collect_stage(
+    config: ReproduceConfig, task: str, progress: PipelineProgress | None = None, after_acting: bool = False
+) -> dict[str, Path]:
+    """Every dataset of ``task`` that needs no trained π^a, or (``after_acting``) those that do: f^r's rollouts
+    of π^a (``models/<task>/acting`` acts beside the oracle stabilizer, on the restab seeds after the scripted
+    set's) and the set joining them to the scripted ones; returns name -> file."""
     from buds.collection import CollectConfig
     from buds.collection import run as collect
+    from buds.data.restab import write_restab_union
+    from buds.seeds import COLLECT_SEED_BASE
 
     progress = progress or PipelineProgress([], {}, enabled=False)
     folder = config.out / "data" / task
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for item in collect_items(config, task):
+    for item in collect_items(config, task, after_acting):
         path, done = folder / f"{item.name}.hdf5", done_file(config.out, item)
         files[item.name] = path
         if done.exists():
@@ -201,7 +221,17 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
             path.unlink(missing_ok=True)  # derived: rewritten from acting_40, which is kept
             n = write_first_episodes(files["acting_40"], path, item.count)
             summary = {"items": n, "from": "acting_40"}
+        elif item.kind == UNION_KIND:  # f^r's scripted rollouts and π^a's, in one set
+            parts = [folder / f"{name}.hdf5" for name in ("restab", ACTOR_ROLLOUTS)]
+            summary = {"items": write_restab_union(parts, path), "from": [p.stem for p in parts]}
         else:
+            actor = {}
+            if item.name == ACTOR_ROLLOUTS:  # π^a acts, on the seeds after the scripted set's
+                scripted = dataset_size(config.preset, DATASETS["restab"][1])
+                actor = {
+                    "actor": str(config.out / "models" / task / "acting"),
+                    "seed": COLLECT_SEED_BASE["restab"] + scripted,
+                }
             # A dataset a stopped run left unfinished is continued from its next seed, never deleted (what one
             # uninterrupted run would have written; collected with other settings, it is refused with its name).
             summary = collect(
@@ -214,6 +244,7 @@ def collect_stage(config: ReproduceConfig, task: str, progress: PipelineProgress
                     height=config.height,
                     progress_bar=config.progress,
                     resume=path.exists(),
+                    **actor,
                     **_engine_fields(CollectConfig, config),
                 )
             )
@@ -228,7 +259,7 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
     (``files[dataset]``, default the run's ``data/<task>/<dataset>.hdf5``)."""
     preset = "quick" if config.preset == "tiny" else config.preset
     seed = candidate_seed(item.name)  # one of π^a's candidates (``acting_seeds`` > 1): π^a with its own seed
-    kind, dataset = models_for(item.task, config.only_methods, config.demos)[
+    kind, dataset = models_for(item.task, config.only_methods, config.demos, config.restab_actor_rollouts)[
         "acting" if seed is not None else item.name
     ]
     policy = config.overrides.get(kind, {}).get("policy", DEFAULT_POLICY)
@@ -260,12 +291,16 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
 
 
 def train_stage(
-    config: ReproduceConfig, task: str, files: dict[str, Path], progress: PipelineProgress | None = None
+    config: ReproduceConfig,
+    task: str,
+    files: dict[str, Path],
+    progress: PipelineProgress | None = None,
+    after_acting: bool = False,
 ) -> dict[str, Path]:
-    """Every model of ``task``, ``config.jobs`` at a time (the longest expected first); returns name -> run
-    folder."""
+    """Every model of ``task`` whose dataset needs no trained π^a, or (``after_acting``) those whose dataset does
+    (f^r on π^a's rollouts), ``config.jobs`` at a time (the longest expected first); returns name -> run folder."""
     progress = progress or PipelineProgress([], {}, enabled=False)
-    items = train_items(config, task)
+    items = train_items(config, task, after_acting)
     todo, select = [], []
     for item in items:
         if is_done(config.out, item):
@@ -305,6 +340,9 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
     from buds.pipeline.plan import acting_candidates
 
     models = config.out / "models"
+    # Where f^r trains on π^a's rollouts it does not exist yet: the candidates run beside the oracle f^r.
+    restab = models_for(item.task, config.only_methods, config.demos, config.restab_actor_rollouts).get("restab")
+    method = "buds+oracle-restab" if restab and restab[1] == MIXED else "buds"
     progress.start(item)
     clock = Clock()
     record = select_part(
@@ -318,6 +356,7 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
             width=config.width,
             height=config.height,
             ray=config.ray,
+            method=method,
         )
     )
     times = clock.record()
@@ -436,6 +475,12 @@ def stage_records(config: ReproduceConfig, items: list[StageItem], made: set[str
     return stages
 
 
+def _add(totals: dict[str, dict], key: str, record: dict) -> None:
+    """Add a clock's ``wall_s`` and ``cpu_s`` to ``totals[key]``."""
+    old = totals.get(key, {"wall_s": 0.0, "cpu_s": 0.0})
+    totals[key] = {k: old[k] + record[k] for k in ("wall_s", "cpu_s")}
+
+
 def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
     from buds.pipeline.report import demo_curve, write_report
 
@@ -445,12 +490,14 @@ def _run_locked(config: ReproduceConfig, clock: Clock) -> dict:
     totals: dict[str, dict] = {}
     rows = []
     for task in config.task_list:
-        c = Clock()
-        files = collect_stage(config, task, progress)
-        totals[f"collect/{task}"] = c.record()
-        c = Clock()
-        train_stage(config, task, files, progress)
-        totals[f"train/{task}"] = c.record()
+        files: dict[str, Path] = {}
+        for after_acting in (False, True):  # then f^r's rollouts of the trained π^a and f^r on them, if any
+            c = Clock()
+            files |= collect_stage(config, task, progress, after_acting)
+            _add(totals, f"collect/{task}", c.record())
+            c = Clock()
+            train_stage(config, task, files, progress, after_acting)
+            _add(totals, f"train/{task}", c.record())
         c = Clock()
         rows += eval_stage(config, task, progress)
         totals[f"eval/{task}"] = c.record()

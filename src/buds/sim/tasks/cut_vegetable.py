@@ -198,6 +198,9 @@ class CutVegetable(Task):
     max_steps = 330  # 300 for the cuts and holds, 30 for the knife stepping aside during the two restabilizes
     demo_noise = 0.02  # of the 5 cm action scale: 1 mm per step (2 mm spoiled most demos)
     actor_pregrasped = True  # the knife is in the actor's gripper from the start
+    # f^r on the scripted rollouts let 17 of 20 BUDS trials through late or early (twenty-fourth pass); with 20
+    # rollouts of the kept π^a beside them, by hand, BUDS went from 45.0 to 70.0 (docs/learning.md).
+    restab_actor_rollouts = 20
 
     def __init__(self, variant: str = "train", start: str | None = None):
         super().__init__(variant, start)

@@ -1,0 +1,113 @@
+"""f^r on π^a's rollouts: ``buds reproduce`` collects restab rollouts in which the trained (and selected) π^a acts,
+joins them to the scripted ones and trains f^r on both (``TaskSpec.restab_actor_rollouts``)."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from buds import keys
+from buds.data.restab import RestabSetWriter, read_restab_set, write_restab_union
+from buds.data.validate import validate
+from buds.errors import ConfigError, DatasetError
+from buds.pipeline.items import stage_items
+from buds.pipeline.plan import MIXED, models_for
+from buds.pipeline.reproduce import ReproduceConfig, run
+
+
+def _names(config: ReproduceConfig) -> list[str]:
+    return [f"{i.stage} {i.name}" for i in stage_items(config) if i.stage != "eval"]
+
+
+def test_cut_vegetable_trains_f_r_after_pi_a_is_selected_on_its_rollouts():
+    names = _names(ReproduceConfig(tasks=("cut_vegetable",), acting_seeds=2))
+    assert names.index("train acting") < names.index("collect restab_actor") < names.index("collect restab_mixed")
+    assert names.index("collect restab_mixed") < names.index("train restab") == len(names) - 1
+    assert models_for("cut_vegetable")["restab"] == ("restab", MIXED)
+    # 0: the scripted rollouts only (the paper); f^r trains with the others, before π^a's selection.
+    paper = _names(ReproduceConfig(tasks=("cut_vegetable",), acting_seeds=2, restab_actor_rollouts=0))
+    assert "collect restab_actor" not in paper and paper.index("train restab") < paper.index("train acting")
+    assert "collect restab_actor" not in _names(ReproduceConfig(tasks=("marker_cap",)))  # the task's own: none
+    # A method that loads f^r and not π^a still gets the π^a f^r's rollouts need.
+    assert set(models_for("cut_vegetable", ("buds+oracle-acting",))) == {"keypoint", "restab", "acting"}
+    with pytest.raises(ConfigError, match="must be ≥ 0"):
+        ReproduceConfig(tasks=("cut_vegetable",), restab_actor_rollouts=-1)
+
+
+def _restab_set(path, seeds, cameras=("wrist",), size=(8, 6)):
+    with RestabSetWriter(path, cameras, meta={"task": "t"}, calibration={"side": {"fx": 1.0}}) as w:
+        for seed in seeds:
+            for t in range(3):
+                image = np.full((size[1], size[0], 3), seed % 256, np.uint8)
+                w.add_step({c: image for c in cameras}, int(t == 2), step=t)
+            w.end_episode(seed)
+
+
+def test_a_union_of_restab_sets_holds_every_rollout_in_order(tmp_path):
+    a, b, dst = tmp_path / "a.hdf5", tmp_path / "b.hdf5", tmp_path / "ab.hdf5"
+    _restab_set(a, [30000, 30001])
+    _restab_set(b, [30002, 30003, 30004])
+    assert write_restab_union([a, b], dst) == 5 and validate(dst) == []
+    rs = read_restab_set(dst)
+    assert list(np.unique(rs.episodes)) == [30000, 30001, 30002, 30003, 30004] and len(rs) == 15
+    assert rs.images["wrist"][rs.episodes == 30003][0, 0, 0, 0] == 30003 % 256  # each rollout's own images
+    assert list(rs.labels[:3]) == [0, 0, 1] and rs.calibration == {"side": {"fx": 1.0}}
+    with h5py.File(dst) as f:
+        assert json.loads(f[keys.DATA].attrs["union_of"]) == [
+            {"file": "a.hdf5", "rollouts": 2},
+            {"file": "b.hdf5", "rollouts": 3},
+        ]
+        assert int(f[keys.DATA].attrs[keys.TOTAL]) == 15
+    other = tmp_path / "other.hdf5"
+    _restab_set(other, [30005], cameras=("side",))
+    with pytest.raises(DatasetError, match="cameras differ"):
+        write_restab_union([a, other], tmp_path / "bad.hdf5")
+    assert not (tmp_path / "bad.hdf5").exists() and not list(tmp_path.glob("bad.hdf5.tmp*"))
+
+
+@pytest.mark.slow
+def test_reproduce_tiny_trains_f_r_on_the_selected_pi_a_s_rollouts(tmp_path, monkeypatch):
+    """The π^a is a stand-in that acts like the clean expert (a tiny π^a never reaches a restabilize, so its
+    rollouts give no frames); which folder it was loaded from is recorded, and it acts from the observation."""
+    from buds.collection import episode
+    from buds.parallel import state
+    from buds.policy.oracle import ExpertActing
+
+    loaded, acted = [], []
+
+    class ExpertLike:
+        def reset(self):
+            env = state._STATE[1].envs["train"]  # the worker's environment (this process)
+            self.inner = ExpertActing(env, env.task.make_actor_expert(np.random.default_rng(0)))
+            self.inner.reset()
+
+        def act(self, obs):
+            acted.append(obs)
+            return self.inner.act(obs)
+
+    monkeypatch.setattr(episode, "_load_actor", lambda path: loaded.append(path) or ExpertLike())
+    out = tmp_path / "rep"
+    config = ReproduceConfig(
+        tasks=("marker_cap",), preset="tiny", out=out, workers=1, videos=False, only_methods=("buds",),
+        progress=False, acting_seeds=2, restab_actor_rollouts=2,
+    )  # fmt: skip
+    results = run(config)
+    data, models = out / "data" / "marker_cap", out / "models" / "marker_cap"
+    assert set(loaded) == {str(models / "acting")} and len(acted) > 50  # the kept π^a acted
+    record = json.loads((models / "acting" / "selection.json").read_text())
+    assert record["method"] == "buds+oracle-restab"  # no f^r yet when π^a is selected
+    assert "f^r trains after this selection" in (out / "report.md").read_text()
+    with h5py.File(data / "restab_actor.hdf5") as f:
+        assert json.loads(f[keys.DATA].attrs[keys.ENV_ARGS])["actor"] == str(models / "acting")
+    mixed = read_restab_set(data / "restab_mixed.hdf5")
+    assert list(np.unique(mixed.episodes)) == [30000, 30001, 30002, 30003]  # 2 scripted, then 2 of π^a's
+    assert validate(data / "restab_mixed.hdf5") == []
+    assert json.loads((models / "restab" / "config.json").read_text())["train"]["data"] == str(
+        data / "restab_mixed.hdf5"
+    )
+    stages = results["stages"]
+    assert stages["collect/marker_cap/restab_actor"]["wall_s"] > 0 and stages["train/marker_cap/restab"]["wall_s"] > 0
+    assert {r["method"] for r in results["rows"]} == {"buds"}
+    again = run(config)  # every stage reused, the late ones too
+    assert again["stages"]["collect/marker_cap/restab_actor"]["reused"] and again["wall_s"] < 30
