@@ -2,6 +2,7 @@
 joins them to the scripted ones and trains f^r on both (``TaskSpec.restab_actor_rollouts``)."""
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -11,7 +12,16 @@ from buds import keys
 from buds.data.restab import RestabSetWriter, read_restab_set, write_restab_union
 from buds.data.validate import validate
 from buds.errors import ConfigError, DatasetError
-from buds.pipeline.items import stage_items
+from buds.pipeline.items import (
+    collect_items,
+    done_file,
+    inputs_file,
+    is_done,
+    item_inputs,
+    set_aside,
+    stage_items,
+    train_items,
+)
 from buds.pipeline.plan import MIXED, models_for
 from buds.pipeline.reproduce import ReproduceConfig, run
 
@@ -33,6 +43,53 @@ def test_cut_vegetable_trains_f_r_after_pi_a_is_selected_on_its_rollouts():
     assert set(models_for("cut_vegetable", ("buds+oracle-acting",))) == {"keypoint", "restab", "acting"}
     with pytest.raises(ConfigError, match="must be ≥ 0"):
         ReproduceConfig(tasks=("cut_vegetable",), restab_actor_rollouts=-1)
+
+
+def test_a_replaced_pi_a_makes_its_rollouts_the_union_and_f_r_stale_and_sets_them_aside(tmp_path):
+    config = ReproduceConfig(tasks=("cut_vegetable",), out=tmp_path)
+    data, models = tmp_path / "data" / "cut_vegetable", tmp_path / "models" / "cut_vegetable"
+    late = {i.name: i for i in collect_items(config, "cut_vegetable", after_acting=True)}
+    restab = next(i for i in train_items(config, "cut_vegetable", after_acting=True))
+    actor, union = late["restab_actor"], late[MIXED]
+    assert restab.name == "restab" and restab.dataset == MIXED
+    (models / "acting").mkdir(parents=True)
+    (models / "acting" / "model.safetensors").write_bytes(b"pi_a one")
+    data.mkdir(parents=True)
+
+    def make(item, marker):  # what the stage writes when the item is made: its files, then its inputs
+        done = done_file(tmp_path, item)
+        if item.stage == "collect":
+            done.with_suffix(".hdf5").write_bytes(marker.encode())
+            done.write_text(json.dumps({"items": 20, "wall_s": 1.0, "inputs": item_inputs(tmp_path, item)}))
+        else:
+            done.parent.mkdir(parents=True, exist_ok=True)
+            done.write_text(json.dumps({"marker": marker}))
+            inputs_file(tmp_path, item).write_text(json.dumps({"inputs": item_inputs(tmp_path, item)}))
+
+    (data / "restab.done").write_text(json.dumps({"items": 20}))  # the scripted set: no inputs
+    for item in (actor, union, restab):
+        make(item, "first")
+    assert all(is_done(tmp_path, i) for i in (actor, union, restab))
+    (models / "acting" / "model.safetensors").write_bytes(b"pi_a two")  # π^a retrained or selected anew
+    assert not is_done(tmp_path, actor) and is_done(tmp_path, union) and is_done(tmp_path, restab)
+    stale = set_aside(tmp_path, actor)
+    assert (stale / "restab_actor.0.hdf5").read_bytes() == b"first" and (stale / "restab_actor.0.done").exists()
+    assert not (data / "restab_actor.hdf5").exists() and not is_done(tmp_path, actor)
+    make(actor, "second")  # collected again: the union it was part of, then f^r, are stale in turn
+    assert is_done(tmp_path, actor) and not is_done(tmp_path, union)
+    set_aside(tmp_path, union)
+    make(union, "second")
+    assert not is_done(tmp_path, restab)
+    assert set_aside(tmp_path, restab) == models / "stale"
+    assert json.loads((models / "stale" / "restab.0" / "metrics.json").read_text()) == {"marker": "first"}
+    make(restab, "second")
+    assert all(is_done(tmp_path, i) for i in (actor, union, restab))
+    set_aside(tmp_path, actor)  # numbered on: nothing set aside is overwritten
+    assert {p.name for p in (data / "stale").glob("restab_actor.*")} == {
+        f"restab_actor.{k}.{e}" for k in (0, 1) for e in ("hdf5", "done")
+    }
+    (inputs_file(tmp_path, restab)).unlink()
+    assert is_done(tmp_path, restab)  # a model from before its inputs were stored is reused as it is
 
 
 def _restab_set(path, seeds, cameras=("wrist",), size=(8, 6)):
@@ -111,3 +168,16 @@ def test_reproduce_tiny_trains_f_r_on_the_selected_pi_a_s_rollouts(tmp_path, mon
     assert {r["method"] for r in results["rows"]} == {"buds"}
     again = run(config)  # every stage reused, the late ones too
     assert again["stages"]["collect/marker_cap/restab_actor"]["reused"] and again["wall_s"] < 30
+    # Another π^a in models/<task>/acting (the candidate not kept): its rollouts, the union and f^r are made
+    # again from it, the old ones kept under stale/, and the row that loads them is evaluated again.
+    other = next(c["candidate"] for c in record["candidates"] if c["candidate"] != record["chosen"])
+    for name in ("model.safetensors", "config.json"):
+        (models / "acting" / name).write_bytes((Path(other) / name).read_bytes())
+    third = run(config)
+    made = [k for k in ("collect/marker_cap/restab_actor", "collect/marker_cap/restab_mixed",
+                        "train/marker_cap/restab", "eval/marker_cap/buds__train") if not third["stages"][k]["reused"]]  # fmt: skip
+    assert len(made) == 4 and third["stages"]["train/marker_cap/keypoint"]["reused"]
+    assert (data / "stale" / "restab_actor.0.hdf5").exists() and (
+        models / "stale" / "restab.0" / "metrics.json"
+    ).exists()
+    assert (out / "eval" / "stale").is_dir() and validate(data / "restab_mixed.hdf5") == []

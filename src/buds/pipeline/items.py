@@ -11,8 +11,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from buds.pipeline.plan import (
+    ACTOR_ROLLOUTS,
     AFTER_ACTING,
     SELECT_KIND,
+    UNION_KIND,
+    UNION_PARTS,
     Row,
     acting_candidates,
     curve_rows,
@@ -45,6 +48,7 @@ class StageItem:
         kind: the collection kind (``subset`` for an acting set cut from acting_40), training kind or method.
         count: items to collect or trials to run; 0 for a model.
         row: the evaluation row (``eval`` items only).
+        dataset: the dataset a model trains on (``train`` items only; empty for π^a's selection).
     """
 
     stage: str
@@ -53,6 +57,7 @@ class StageItem:
     kind: str
     count: int = 0
     row: Row | None = None
+    dataset: str = ""
 
     @property
     def key(self) -> str:
@@ -101,10 +106,12 @@ def train_items(config: ReproduceConfig, task: str, after_acting: bool | None = 
         if (dataset in AFTER_ACTING) != after_acting:
             continue
         if name == "acting" and config.acting_seeds > 1:
-            items += [StageItem("train", task, c, kind) for c in acting_candidates(config.acting_seeds)]
+            items += [
+                StageItem("train", task, c, kind, dataset=dataset) for c in acting_candidates(config.acting_seeds)
+            ]
             select.append(StageItem("train", task, name, SELECT_KIND))
         else:
-            items.append(StageItem("train", task, name, kind))
+            items.append(StageItem("train", task, name, kind, dataset=dataset))
     return items + select
 
 
@@ -147,8 +154,60 @@ def row_inputs(out: Path, item: StageItem) -> dict:
     for part in parts_loaded(item.kind):
         folder = out / "models" / item.task / part
         if (folder / "model.safetensors").exists():
-            digests[part] = _digest(folder / "model.safetensors", folder / "config.json")
+            digests[part] = _model_digest(folder)
     return {"trials": item.count, "models": digests}
+
+
+def item_inputs(out: Path, item: StageItem) -> dict | None:
+    """What ``item``'s result depends on beyond the code and its settings, where that is something an earlier item
+    of the run makes and a rerun may have remade: an evaluation row's :func:`row_inputs`; f^r's rollouts of π^a
+    (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); the set joining
+    them to the scripted ones and f^r trained on it: the datasets they were made from (a digest of each one's
+    ``.done``, unique to one collection). None for every other item: it is reused while its done file exists."""
+    data = out / "data" / item.task
+    if item.stage == "eval":
+        return row_inputs(out, item)
+    if item.stage == "collect" and item.name == ACTOR_ROLLOUTS:
+        return {"models": {"acting": _model_digest(out / "models" / item.task / "acting")}}
+    if item.stage == "collect" and item.kind == UNION_KIND:
+        return {"datasets": {name: _digest(data / f"{name}.done") for name in UNION_PARTS}}
+    if item.stage == "train" and item.dataset in AFTER_ACTING:
+        return {"datasets": {item.dataset: _digest(data / f"{item.dataset}.done")}}
+    return None
+
+
+def inputs_file(out: Path, item: StageItem) -> Path:
+    """The JSON file whose ``"inputs"`` hold the :func:`item_inputs` ``item`` was made with: a dataset's ``.done``,
+    an evaluation row's JSON, a model's ``inputs.json`` (its ``metrics.json`` is the trainer's)."""
+    if item.stage == "train":
+        return out / "models" / item.task / item.name / "inputs.json"
+    return done_file(out, item)
+
+
+def set_aside(out: Path, item: StageItem) -> Path:
+    """Move a finished ``item`` whose inputs changed out of the way, into a ``stale/`` folder beside it, so that
+    it is made again and nothing is lost: a dataset's ``.hdf5`` and ``.done``, a model's run folder, an evaluation
+    row's JSON, each numbered (``restab_actor.0.hdf5``, ``restab.1``, ...); returns the stale folder."""
+    if item.stage == "train":
+        paths = [out / "models" / item.task / item.name]
+    elif item.stage == "collect":
+        done = done_file(out, item)
+        paths = [done.with_suffix(".hdf5"), done]
+    else:
+        paths = [done_file(out, item)]
+    stale = paths[0].parent / "stale"
+    stale.mkdir(exist_ok=True)
+    stem = paths[0].name if item.stage == "train" else paths[0].stem
+    number = len({p.name.split(".")[1] for p in stale.glob(f"{stem}.*") if p.name.split(".")[0] == stem})
+    for path in paths:
+        if path.exists():
+            path.rename(stale / f"{stem}.{number}{'' if item.stage == 'train' else path.suffix}")
+    return stale
+
+
+def _model_digest(folder: Path) -> str:
+    """A model folder's :func:`_digest` (``model.safetensors`` and ``config.json``; a missing model: empty)."""
+    return _digest(folder / "model.safetensors", folder / "config.json")
 
 
 _DIGESTS: dict[tuple, str] = {}
@@ -173,18 +232,22 @@ def _stat(path: Path):
 
 
 def is_done(out: Path, item: StageItem) -> bool:
-    """``item`` is finished and a rerun may reuse it: its :func:`done_file` exists and, for an evaluation row,
-    its :func:`row_inputs` are those it was made with (a row from before they were stored is reused as it is)."""
+    """``item`` is finished and a rerun may reuse it: its :func:`done_file` exists and its :func:`item_inputs`,
+    where it has any, are those it was made with (an item from before they were stored is reused as it is)."""
     done = done_file(out, item)
     if not done.exists():
         return False
-    if item.stage != "eval":
+    wanted = item_inputs(out, item)
+    if wanted is None:
         return True
+    path = inputs_file(out, item)
+    if not path.exists() and item.stage == "train":
+        return True  # a model from before its inputs were stored
     try:
-        made = json.loads(done.read_text()).get("inputs")
+        made = json.loads(path.read_text()).get("inputs")
     except (OSError, ValueError):
         return False
-    return made is None or made == row_inputs(out, item)
+    return made is None or made == wanted
 
 
 def record_file(out: Path, item: StageItem) -> Path:

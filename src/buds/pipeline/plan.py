@@ -54,6 +54,7 @@ MODELS = {
 # those together (written from the two, kind ``union``); f^r (``restab``) trains on ``restab_mixed``.
 ACTOR_ROLLOUTS, MIXED = "restab_actor", "restab_mixed"
 UNION_KIND = "union"
+UNION_PARTS = ("restab", ACTOR_ROLLOUTS)  # what MIXED joins, in its order
 AFTER_ACTING = (ACTOR_ROLLOUTS, MIXED)  # datasets that need the trained π^a
 
 

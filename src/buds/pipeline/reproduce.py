@@ -9,8 +9,9 @@ Layout of the output folder::
     DIR/report.md, DIR/results.json, DIR/success.png (+ DIR/demos.png with ``demos``)
 
 A rerun reuses every finished stage: a dataset with its ``.done`` marker, a model with its ``metrics.json``, an
-evaluation with its JSON, unless a model it loads or the trial count changed since (the old JSON moves to
-``eval/stale/``). An unfinished dataset is continued from its next seed (``buds collect --resume``).
+evaluation with its JSON, unless what it was made from changed since (an evaluation: a model it loads or the trial
+count; f^r's rollouts of π^a: that π^a; f^r and the set it trains on: their datasets): then the old one moves to a
+``stale/`` folder beside it and is made again. An unfinished dataset is continued from its next seed (``buds collect --resume``).
 
 With ``acting_seeds`` K > 1, π^a trains once per seed (``models/<task>/acting_seed<k>/``) and ``acting`` is a
 copy of the candidate BUDS does best with on the selection seeds, with ``selection.json``
@@ -41,8 +42,10 @@ from buds.pipeline.items import (
     dataset_size,
     done_file,
     eval_items,
+    inputs_file,
     is_done,
-    row_inputs,
+    item_inputs,
+    set_aside,
     stage_items,
     train_items,
 )
@@ -54,6 +57,7 @@ from buds.pipeline.plan import (
     MIXED,
     SELECT_KIND,
     UNION_KIND,
+    UNION_PARTS,
     Row,
     benchmark_tasks,
     candidate_seed,
@@ -212,9 +216,11 @@ def collect_stage(
     for item in collect_items(config, task, after_acting):
         path, done = folder / f"{item.name}.hdf5", done_file(config.out, item)
         files[item.name] = path
-        if done.exists():
+        if is_done(config.out, item):
             progress.reuse(item)
             continue
+        if done.exists():  # made from another π^a or other sets: kept aside, made again
+            set_aside(config.out, item)
         progress.start(item)
         clock = Clock()
         if item.kind == "subset":  # the first demos of acting_40 (acting, acting_<N>): no collection of its own
@@ -222,7 +228,7 @@ def collect_stage(
             n = write_first_episodes(files["acting_40"], path, item.count)
             summary = {"items": n, "from": "acting_40"}
         elif item.kind == UNION_KIND:  # f^r's scripted rollouts and π^a's, in one set
-            parts = [folder / f"{name}.hdf5" for name in ("restab", ACTOR_ROLLOUTS)]
+            parts = [folder / f"{name}.hdf5" for name in UNION_PARTS]
             summary = {"items": write_restab_union(parts, path), "from": [p.stem for p in parts]}
         else:
             actor = {}
@@ -249,6 +255,8 @@ def collect_stage(
                 )
             )
         summary |= clock.record()
+        if (inputs := item_inputs(config.out, item)) is not None:
+            summary["inputs"] = inputs
         atomic_write_text(done, json.dumps(summary))
         progress.finish(item, summary["wall_s"])
     return files
@@ -305,8 +313,10 @@ def train_stage(
     for item in items:
         if is_done(config.out, item):
             progress.reuse(item)
-        else:
-            (select if item.kind == SELECT_KIND else todo).append(item)
+            continue
+        if item.kind != SELECT_KIND and done_file(config.out, item).exists():  # trained on older data
+            set_aside(config.out, item)
+        (select if item.kind == SELECT_KIND else todo).append(item)
     for item in select:
         unselected = config.out / "models" / task / item.name
         if unselected.exists():
@@ -319,15 +329,17 @@ def train_stage(
         todo.sort(key=lambda i: -estimates[i.key].seconds)
     by_key = {i.key: i for i in todo}
     jobs = [train_job_for(config, item, files) for item in todo]
+
+    def finished(job: TrainJob, record: dict) -> None:
+        item = by_key[job.key]
+        if (inputs := item_inputs(config.out, item)) is not None:  # the data it trained on
+            atomic_write_text(inputs_file(config.out, item), json.dumps({"inputs": inputs}))
+        progress.finish(item, record["wall_s"])
+
     if config.ray:
-        _train_on_ray(config, jobs, progress, by_key)
+        _train_on_ray(config, jobs, progress, by_key, finished)
     else:
-        run_train_jobs(
-            jobs,
-            config.jobs,
-            on_start=lambda job: progress.start(by_key[job.key]),
-            on_finish=lambda job, record: progress.finish(by_key[job.key], record["wall_s"]),
-        )
+        run_train_jobs(jobs, config.jobs, on_start=lambda job: progress.start(by_key[job.key]), on_finish=finished)
     for item in select:
         _select_acting(config, item, progress)
     return {item.name: config.out / "models" / task / item.name for item in items}
@@ -367,7 +379,7 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
         print(f"[reproduce] {item.task}: π^a kept {Path(record['chosen']).name} ({scores})", flush=True)
 
 
-def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_key) -> None:
+def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_key, finished) -> None:
     """The trainings as Ray tasks, one GPU each with ``device=cuda``: each reads its dataset at its path under
     ``config.out`` (which every node must see there) and sends its run folder back, which this process writes."""
     from buds.parallel import imap_jobs
@@ -380,7 +392,7 @@ def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_ke
         train_job_shipped, jobs, ray_address=config.ray, gpus_per_job=gpus, lookahead=len(jobs)
     ):
         write_shipped(jobs[index], files)
-        progress.finish(by_key[jobs[index].key], record["wall_s"])
+        finished(jobs[index], record)
 
 
 def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | None = None) -> list[dict]:
@@ -403,9 +415,7 @@ def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | 
             results.append(json.loads(path.read_text()))
             continue
         if path.exists():  # made with other models or another trial count: kept aside, evaluated again
-            stale = folder / "stale"
-            stale.mkdir(exist_ok=True)
-            path.rename(stale / f"{path.stem}.{len(list(stale.glob(path.stem + '.*')))}.json")
+            set_aside(config.out, item)
         video = ""
         if config.videos and row.method not in seen_video and row.variant == "train":
             video = str(videos / f"{task}__{row.method}.mp4")
@@ -427,7 +437,7 @@ def eval_stage(config: ReproduceConfig, task: str, progress: PipelineProgress | 
                 **_engine_fields(EvalConfig, config),
             )
         )
-        result |= clock.record() | {"inputs": row_inputs(config.out, item)}
+        result |= clock.record() | {"inputs": item_inputs(config.out, item)}
         atomic_write_text(path, json.dumps(result))
         results.append(result)
         progress.finish(item, result["wall_s"])
