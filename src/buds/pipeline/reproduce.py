@@ -382,6 +382,8 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
 def _train_on_ray(config: ReproduceConfig, jobs: list[TrainJob], progress, by_key, finished) -> None:
     """The trainings as Ray tasks, one GPU each with ``device=cuda``: each reads its dataset at its path under
     ``config.out`` (which every node must see there) and sends its run folder back, which this process writes."""
+    if not jobs:  # every model reused, or none in this part of the stage (no f^r after π^a)
+        return
     from buds.parallel import imap_jobs
     from buds.pipeline.train_jobs import train_job_shipped, write_shipped
 
