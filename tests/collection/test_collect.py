@@ -143,22 +143,10 @@ def test_restab_rollouts_of_a_learned_actor_come_from_its_own_actions(tmp_path, 
     π^a here is a stand-in that acts like the clean expert (an untrained one never reaches a restabilize); the
     loader is tested below."""
     from buds.collection import episode
-    from buds.parallel import state
-    from buds.policy.oracle import ExpertActing
+    from expert_actor import ExpertLike
 
     acted = []
-
-    class ExpertLike:
-        def reset(self):
-            env = state._STATE[1].envs["train"]  # the worker's environment (this process)
-            self.inner = ExpertActing(env, env.task.make_actor_expert(np.random.default_rng(0)))
-            self.inner.reset()
-
-        def act(self, obs):
-            acted.append(obs)
-            return self.inner.act(obs)
-
-    monkeypatch.setattr(episode, "_load_actor", lambda path: ExpertLike())
+    monkeypatch.setattr(episode, "_load_actor", lambda path: ExpertLike(acted))
     (tmp_path / "acting").mkdir()
     (tmp_path / "acting" / "config.json").write_text("{}")
     out = _collect(tmp_path, "restab", 2)

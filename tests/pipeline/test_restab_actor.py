@@ -128,22 +128,10 @@ def test_reproduce_tiny_trains_f_r_on_the_selected_pi_a_s_rollouts(tmp_path, mon
     """The π^a is a stand-in that acts like the clean expert (a tiny π^a never reaches a restabilize, so its
     rollouts give no frames); which folder it was loaded from is recorded, and it acts from the observation."""
     from buds.collection import episode
-    from buds.parallel import state
-    from buds.policy.oracle import ExpertActing
+    from expert_actor import ExpertLike
 
     loaded, acted = [], []
-
-    class ExpertLike:
-        def reset(self):
-            env = state._STATE[1].envs["train"]  # the worker's environment (this process)
-            self.inner = ExpertActing(env, env.task.make_actor_expert(np.random.default_rng(0)))
-            self.inner.reset()
-
-        def act(self, obs):
-            acted.append(obs)
-            return self.inner.act(obs)
-
-    monkeypatch.setattr(episode, "_load_actor", lambda path: loaded.append(path) or ExpertLike())
+    monkeypatch.setattr(episode, "_load_actor", lambda path: loaded.append(path) or ExpertLike(acted))
     out = tmp_path / "rep"
     config = ReproduceConfig(
         tasks=("marker_cap",), preset="tiny", out=out, workers=1, videos=False, only_methods=("buds",),
