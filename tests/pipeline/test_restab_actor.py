@@ -23,7 +23,7 @@ from buds.pipeline.items import (
     train_items,
 )
 from buds.pipeline.plan import MIXED, models_for
-from buds.pipeline.reproduce import ReproduceConfig, run
+from buds.pipeline.reproduce import ReproduceConfig, run, train_job_for
 
 
 def _names(config: ReproduceConfig) -> list[str]:
@@ -43,6 +43,26 @@ def test_cut_vegetable_trains_f_r_after_pi_a_is_selected_on_its_rollouts():
     assert set(models_for("cut_vegetable", ("buds+oracle-acting",))) == {"keypoint", "restab", "acting"}
     with pytest.raises(ConfigError, match="must be ≥ 0"):
         ReproduceConfig(tasks=("cut_vegetable",), restab_actor_rollouts=-1)
+
+
+@pytest.mark.parametrize(
+    ("preset", "rollouts", "overrides", "epochs"),
+    [
+        ("quick", None, {}, 3),  # 20 scripted + 20 of π^a: half of quick's 6 epochs, the scripted set's steps
+        ("quick", 60, {}, 2),  # 20 + 60: 6 / 4, rounded
+        ("paper", None, {}, 12),  # 25 / 2, rounded
+        ("quick", 0, {}, None),  # the scripted set alone: the preset's own epochs (no override)
+        ("quick", None, {"restab": {"epochs": 5}}, 5),  # asked for: as asked
+        ("tiny", None, {}, 1),
+    ],
+)
+def test_f_r_on_pi_a_s_rollouts_trains_as_many_steps_as_on_the_scripted_set(preset, rollouts, overrides, epochs):
+    config = ReproduceConfig(
+        tasks=("cut_vegetable",), preset=preset, out=Path("unused"), restab_actor_rollouts=rollouts,
+        overrides=overrides,
+    )  # fmt: skip
+    item = next(i for i in train_items(config, "cut_vegetable") if i.name == "restab")
+    assert train_job_for(config, item).overrides.get("epochs") == epochs
 
 
 def test_a_replaced_pi_a_makes_its_rollouts_the_union_and_f_r_stale_and_sets_them_aside(tmp_path):

@@ -64,6 +64,16 @@ def actor_rollouts(task: str, override: int | None = None) -> int:
     return task_class(task).restab_actor_rollouts if override is None else override
 
 
+def mixed_epochs(epochs: int, task: str, rollouts: int | None = None) -> int:
+    """f^r's epochs on :data:`MIXED`: as many gradient steps as ``epochs`` passes over the scripted ``restab`` set
+    alone, since a pass over the union is (scripted + :func:`actor_rollouts`) / scripted of one; at least 1.
+
+    Cut Vegetable: 3 of quick's 6 (20 + 20 rollouts). On ``runs/cv27``'s union, 3 epochs trained in 11.5 CPU min
+    against 21.1 for 6, and BUDS scored 73.3 against 66.7 (20 trials; docs/learning.md, twenty-sixth pass)."""
+    scripted = DATASETS["restab"][1]
+    return max(1, round(epochs * scripted / (scripted + actor_rollouts(task, rollouts))))
+
+
 SELECT_KIND = "select"  # the train item that keeps the best of π^a's training seeds (``acting_seeds`` > 1)
 MAX_ACTING_SEEDS = 8
 

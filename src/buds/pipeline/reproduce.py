@@ -62,6 +62,7 @@ from buds.pipeline.plan import (
     benchmark_tasks,
     candidate_seed,
     check_demos,
+    mixed_epochs,
     models_for,
 )
 from buds.pipeline.progress import PipelineProgress
@@ -69,7 +70,7 @@ from buds.pipeline.subset import write_first_episodes
 from buds.pipeline.times import item_record
 from buds.pipeline.train_jobs import TrainJob, run_train_jobs
 from buds.provenance import versions
-from buds.training.config import DEFAULT_POLICY, task_overrides
+from buds.training.config import DEFAULT_POLICY, PRESET_VALUES, task_overrides
 
 PRESETS = ("quick", "paper", "tiny")
 DEVICES = ("cpu", "cuda")
@@ -283,6 +284,9 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
             **({"augment_factor": 1, "width": 0.25} if kind in ("keypoint", "grasp", "restab") else {}),
             **overrides,
         }
+    if dataset == MIXED and "epochs" not in config.overrides.get(kind, {}):  # f^r: the scripted set's steps
+        epochs = overrides.get("epochs", PRESET_VALUES[(kind, preset)]["epochs"])
+        overrides["epochs"] = mixed_epochs(epochs, item.task, config.restab_actor_rollouts)
     run_dir = config.out / "models" / item.task / item.name
     side_by_side = config.jobs > 1 or bool(config.ray)
     overrides |= {
