@@ -161,6 +161,29 @@ def test_restab_rollouts_of_a_learned_actor_come_from_its_own_actions(tmp_path, 
         CollectConfig(task=TASK, kind="restab", out=tmp_path / "r.hdf5", actor=str(tmp_path / "nothing"))
 
 
+def test_rollouts_of_one_pi_a_are_not_resumed_with_another(tmp_path, monkeypatch):
+    """The set records the digest of the π^a that acted (``actor_model``); resuming it with another π^a is refused
+    with both digests, the file left as it was."""
+    import json
+
+    from buds.collection import episode
+    from buds.collection.collect import env_args_of
+    from expert_actor import ExpertLike
+
+    monkeypatch.setattr(episode, "_load_actor", lambda path: ExpertLike([]))
+    for name, digest in (("one", "1" * 64), ("two", "2" * 64)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "config.json").write_text(json.dumps({"model_sha256": digest}))
+    out = tmp_path / "restab_actor.hdf5"
+    run(CollectConfig(task=TASK, kind="restab", out=out, n=1, actor=str(tmp_path / "one"), progress_bar=False))
+    assert env_args_of(out)["actor_model"] == "1" * 64
+    before = out.read_bytes()
+    with pytest.raises(ConfigError, match="another π\\^a .*111111111111… in the file, 222222222222… in"):
+        run(CollectConfig(task=TASK, kind="restab", out=out, n=2, actor=str(tmp_path / "two"), resume=True,
+                          progress_bar=False))  # fmt: skip
+    assert out.read_bytes() == before
+
+
 def test_the_actor_of_restab_rollouts_is_loaded_from_a_pi_a_run_folder(tmp_path):
     from buds.collection.episode import _load_actor
     from buds.data.episodes import read_episodes

@@ -112,6 +112,31 @@ def test_a_replaced_pi_a_makes_its_rollouts_the_union_and_f_r_stale_and_sets_the
     assert is_done(tmp_path, restab)  # a model from before its inputs were stored is reused as it is
 
 
+def test_unfinished_rollouts_begun_by_another_pi_a_are_not_continued(tmp_path):
+    """A stopped run left ``restab_actor.hdf5`` unfinished (no ``.done``), and ``models/<task>/acting`` now holds
+    another π^a: the pipeline sets the file aside instead of continuing it with the new π^a."""
+    from buds.pipeline.reproduce import _begun_by_another_actor
+
+    config = ReproduceConfig(tasks=("cut_vegetable",), out=tmp_path)
+    late = {i.name: i for i in collect_items(config, "cut_vegetable", after_acting=True)}
+    acting = tmp_path / "models" / "cut_vegetable" / "acting"
+    acting.mkdir(parents=True)
+    (acting / "config.json").write_text(json.dumps({"model_sha256": "one"}))
+    path = tmp_path / "data" / "cut_vegetable" / "restab_actor.hdf5"
+    path.parent.mkdir(parents=True)
+
+    def begun_with(env_args: dict) -> bool:
+        with h5py.File(path, "w") as f:
+            f.create_group(keys.DATA).attrs[keys.ENV_ARGS] = json.dumps(env_args)
+        return _begun_by_another_actor(config, late["restab_actor"], path)
+
+    assert not begun_with({"kind": "restab", "actor": str(acting), "actor_model": "one"})  # the same π^a: go on
+    assert begun_with({"kind": "restab", "actor": str(acting), "actor_model": "two"})  # the same folder, another π^a
+    assert not begun_with({"kind": "restab", "actor": str(acting)})  # from before the digest was stored: as before
+    assert not _begun_by_another_actor(config, late[MIXED], path)  # only π^a's rollouts have an actor
+    assert not _begun_by_another_actor(config, late["restab_actor"], tmp_path / "nothing.hdf5")
+
+
 def _restab_set(path, seeds, cameras=("wrist",), size=(8, 6)):
     with RestabSetWriter(path, cameras, meta={"task": "t"}, calibration={"side": {"fx": 1.0}}) as w:
         for seed in seeds:

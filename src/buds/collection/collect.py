@@ -242,6 +242,18 @@ _ITEM.update({k: (keys.DEMO_PREFIX, "seed") for k in ("acting", "stabilizer", "b
 _SAME = ("task", "kind", "variant", "start", "image_size", "random_colours")  # settings a resumed file must share
 
 
+def env_args_of(path: Path) -> dict:
+    """The settings a dataset file was collected with (its ``env_args``: task, kind, cameras, the π^a that acted,
+    ...); empty where it stores none."""
+    from buds.data.h5append import open_dataset
+
+    with open_dataset(path) as f:
+        try:
+            return json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
+        except (TypeError, ValueError):
+            return {}
+
+
 def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
     """(items kept in ``out``, the seed to go on from) after applying ``config``'s resume / overwrite rule.
 
@@ -259,16 +271,20 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
     with open_dataset(out) as f:
         names = sorted((n for n in f[keys.DATA] if n.startswith(prefix)), key=lambda n: int(n[len(prefix) :]))
         seeds = [int(f[keys.DATA][n].attrs.get(seed_attr, -1)) for n in names]
-        try:
-            stored = json.loads(f[keys.DATA].attrs.get(keys.ENV_ARGS, "{}"))
-        except (TypeError, ValueError):
-            stored = {}
+    stored = env_args_of(out)
     # Files from before random_colours stored random_table (table tints: "table") or nothing.
     stored = {"random_colours": "table" if stored.get("random_table") else "", **stored}
     different = {k: (stored.get(k), meta[k]) for k in _SAME if stored.get(k) != meta[k]}
     if different:
         detail = ", ".join(f"{k} {a!r} in the file, {b!r} now" for k, (a, b) in different.items())
         raise ConfigError(f"{out}: cannot resume, it was collected with other settings ({detail})")
+    # Rollouts of one π^a go on with that π^a only (a scripted set, which names none, takes any).
+    if meta.get("actor_model") and stored.get("actor_model", meta["actor_model"]) != meta["actor_model"]:
+        raise ConfigError(
+            f"{out}: cannot resume, its rollouts were collected with another π^a (weights "
+            f"{stored['actor_model'][:12]}… in the file, {meta['actor_model'][:12]}… in {config.actor}); collect "
+            f"into a new file, or move this one away"
+        )
     if min(seeds, default=0) < 0:
         raise ConfigError(f"{out}: cannot resume, some items carry no seed (not written by `buds collect`)")
     if not seeds:

@@ -94,7 +94,8 @@ def episode_plan(config) -> EpisodePlan:
         "control_hz": 10,
         "kind": config.kind,
         "random_colours": config.random_colours,
-        **({"actor": str(config.actor)} if config.actor else {}),  # the π^a that acted (restab rollouts)
+        # The π^a that acted (restab rollouts): its folder, and its weights' digest, which a resume must share.
+        **({"actor": str(config.actor), "actor_model": actor_model(config.actor)} if config.actor else {}),
     }
     return EpisodePlan(tuple(record_cameras), tuple(obs_cameras), tuple(variants), float(noise), meta)
 
@@ -154,6 +155,15 @@ def record_episode(config, job: tuple[int, int]) -> list[Item]:
     else:
         _record_demos(config, env, tape, recorder.steps, plan.record_cameras, result.progress, seed)
     return tape.items
+
+
+def actor_model(path) -> str:
+    """The ``model_sha256`` a π^a run folder's ``config.json`` records (its trainer's digest of the weights);
+    empty where it records none."""
+    import json
+    from pathlib import Path
+
+    return str(json.loads((Path(path) / "config.json").read_text()).get("model_sha256", ""))
 
 
 def _load_actor(path: str):

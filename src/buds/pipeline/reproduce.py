@@ -220,7 +220,7 @@ def collect_stage(
         if is_done(config.out, item):
             progress.reuse(item)
             continue
-        if done.exists():  # made from another π^a or other sets: kept aside, made again
+        if done.exists() or _begun_by_another_actor(config, item, path):  # kept aside, made again
             set_aside(config.out, item)
         progress.start(item)
         clock = Clock()
@@ -261,6 +261,18 @@ def collect_stage(
         atomic_write_text(done, json.dumps(summary))
         progress.finish(item, summary["wall_s"])
     return files
+
+
+def _begun_by_another_actor(config: ReproduceConfig, item: StageItem, path: Path) -> bool:
+    """``path`` holds unfinished rollouts of π^a (:data:`ACTOR_ROLLOUTS`) that another π^a than the run's
+    ``models/<task>/acting`` began (retrained, or kept anew by ``--acting-seeds``, since a stop)."""
+    from buds.collection.collect import env_args_of
+    from buds.collection.episode import actor_model
+
+    if item.name != ACTOR_ROLLOUTS or not path.exists():
+        return False
+    began = env_args_of(path).get("actor_model")
+    return began is not None and began != actor_model(config.out / "models" / item.task / "acting")
 
 
 def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Path] | None = None) -> TrainJob:
