@@ -65,3 +65,27 @@ def test_an_unfinished_dataset_of_other_settings_is_refused_and_kept(one_keypoin
     with pytest.raises(ConfigError, match="cannot resume.*image_size"):
         reproduce.collect_stage(config, "marker_cap")
     assert path.read_bytes() == before
+
+
+def test_a_dataset_finished_to_another_size_is_kept_aside_and_its_model_is_stale(one_keypoint_item, tmp_path):
+    """A task's set size changed (``TaskSpec.keypoint_images``): the finished set is collected again at the size
+    the plan asks for, the old one kept under ``stale/``, and the model trained on it is no longer reused."""
+    from buds.pipeline.items import StageItem, inputs_file, is_done, item_inputs
+
+    reproduce = one_keypoint_item
+    config = reproduce.ReproduceConfig(preset="tiny", out=tmp_path, width=64, height=48, progress=False)
+    path = _stopped_run(reproduce, config.out, 64)  # 6 items, then marked finished: the plan asked for 6 then
+    done = path.with_suffix(".done")
+    done.write_text(json.dumps({"items": 6}))
+    before = path.read_bytes()
+    model = StageItem("train", "marker_cap", "keypoint", "keypoint", dataset="keypoint")
+    folder = config.out / "models" / "marker_cap" / "keypoint"
+    folder.mkdir(parents=True)
+    (folder / "metrics.json").write_text("{}")
+    inputs_file(config.out, model).write_text(json.dumps({"inputs": item_inputs(config.out, model)}))
+    assert is_done(config.out, model)
+
+    reproduce.collect_stage(config, "marker_cap")
+    assert len(_seeds(path)) == 9 and json.loads(done.read_text())["items"] == 9
+    assert (config.out / "data" / "marker_cap" / "stale" / "keypoint.0.hdf5").read_bytes() == before
+    assert not is_done(config.out, model)  # f^k trained on the 6-item set: trained again

@@ -9,8 +9,17 @@ from buds.pipeline.plan import DATASETS, MODELS, benchmark_tasks, datasets_for, 
 def test_a_task_whose_actor_never_grasps_gets_no_grasp_data_or_model():
     assert "grasp" not in datasets_for("cut_vegetable") and "grasp" not in models_for("cut_vegetable")
     assert set(models_for("cut_vegetable")) == set(MODELS) - {"grasp"}  # everything else, acting included
-    for task in set(benchmark_tasks()) - {"cut_vegetable"}:
+    for task in set(benchmark_tasks()) - {"cut_vegetable", "pepper_grinder"}:
         assert datasets_for(task) == DATASETS and models_for(task) == MODELS, task
+
+
+def test_pepper_grinders_keypoint_set_is_60_images_but_in_the_paper_preset():
+    assert datasets_for("pepper_grinder")["keypoint"] == ("keypoint", 60)  # TaskSpec.keypoint_images
+    assert datasets_for("pepper_grinder", preset="paper")["keypoint"] == ("keypoint", 30)  # the paper's 30 pairs
+    assert datasets_for("marker_cap")["keypoint"] == DATASETS["keypoint"]
+    # and f^r on its scripted rollouts and 20 of π^a's (TaskSpec.restab_actor_rollouts)
+    assert models_for("pepper_grinder")["restab"] == ("restab", "restab_mixed")
+    assert datasets_for("pepper_grinder")["restab_mixed"] == ("union", 40)
 
 
 def test_the_benchmark_is_the_papers_four_tasks_in_the_papers_order():

@@ -80,7 +80,7 @@ def test_a_replaced_pi_a_makes_its_rollouts_the_union_and_f_r_stale_and_sets_the
         done = done_file(tmp_path, item)
         if item.stage == "collect":
             done.with_suffix(".hdf5").write_bytes(marker.encode())
-            done.write_text(json.dumps({"items": 20, "wall_s": 1.0, "inputs": item_inputs(tmp_path, item)}))
+            done.write_text(json.dumps({"items": item.count, "wall_s": 1.0, "inputs": item_inputs(tmp_path, item)}))
         else:
             done.parent.mkdir(parents=True, exist_ok=True)
             done.write_text(json.dumps({"marker": marker}))

@@ -1,4 +1,5 @@
-"""An evaluation row is reused only while the models it loads and its trial count are those it was made with."""
+"""An evaluation row is reused only while the models it loads and its trial count are those it was made with; a
+model, or a set cut from another, only while the dataset it was made from is the one it was made from."""
 
 from __future__ import annotations
 
@@ -6,7 +7,16 @@ import json
 
 import pytest
 
-from buds.pipeline.items import done_file, eval_items, is_done, row_inputs
+from buds.pipeline.items import (
+    collect_items,
+    done_file,
+    eval_items,
+    inputs_file,
+    is_done,
+    item_inputs,
+    row_inputs,
+    train_items,
+)
 from buds.pipeline.reproduce import ReproduceConfig, eval_stage
 
 
@@ -60,3 +70,30 @@ def test_a_stale_row_is_kept_aside_and_evaluated_again(tmp_path, monkeypatch):
     assert calls == ["monolithic"] * 2 and again[0]["mean"] == pytest.approx(0.5)
     kept = list((tmp_path / "eval" / "stale").glob("*.json"))
     assert [json.loads(p.read_text())["mean"] for p in kept] == [0.25]  # the old result, not lost
+
+
+def test_a_model_and_a_cut_acting_set_are_stale_when_their_dataset_is_collected_again(tmp_path):
+    config = ReproduceConfig(out=tmp_path)
+    data = tmp_path / "data" / "marker_cap"
+    data.mkdir(parents=True)
+    for name, n in (("acting_40", 40), ("keypoint", 30)):
+        (data / f"{name}.done").write_text(json.dumps({"items": n, "wall_s": 1.0}))
+    cut = next(i for i in collect_items(config, "marker_cap") if i.name == "acting")
+    keypoint = next(i for i in train_items(config, "marker_cap") if i.name == "keypoint")
+    done_file(tmp_path, cut).write_text(json.dumps({"items": 20, "inputs": item_inputs(tmp_path, cut)}))
+    done_file(tmp_path, keypoint).parent.mkdir(parents=True)
+    done_file(tmp_path, keypoint).write_text("{}")
+    inputs_file(tmp_path, keypoint).write_text(json.dumps({"inputs": item_inputs(tmp_path, keypoint)}))
+    assert is_done(tmp_path, cut) and is_done(tmp_path, keypoint)
+    (data / "acting_40.done").write_text(json.dumps({"items": 40, "wall_s": 2.0}))  # collected again
+    assert not is_done(tmp_path, cut) and is_done(tmp_path, keypoint)
+    (data / "keypoint.done").write_text(json.dumps({"items": 30, "wall_s": 2.0}))
+    assert not is_done(tmp_path, keypoint)
+
+
+def test_the_run_collects_the_keypoint_set_of_its_preset():
+    def images(preset):
+        items = collect_items(ReproduceConfig(preset=preset), "pepper_grinder")
+        return next(i.count for i in items if i.name == "keypoint")
+
+    assert (images("quick"), images("paper"), images("tiny")) == (60, 30, 6)  # TaskSpec.keypoint_images

@@ -80,7 +80,7 @@ def collect_items(config: ReproduceConfig, task: str, after_acting: bool | None 
     methods, demos, rollouts = config.only_methods, config.demos, config.restab_actor_rollouts
     items = [
         StageItem("collect", task, name, kind, dataset_size(config.preset, n))
-        for name, (kind, n) in datasets_for(task, methods, demos, rollouts).items()
+        for name, (kind, n) in datasets_for(task, methods, demos, rollouts, config.preset).items()
     ]
     items += [
         StageItem("collect", task, name, "subset", dataset_size(config.preset, n))
@@ -161,9 +161,11 @@ def row_inputs(out: Path, item: StageItem) -> dict:
 def item_inputs(out: Path, item: StageItem) -> dict | None:
     """What ``item``'s result depends on beyond the code and its settings, where that is something an earlier item
     of the run makes and a rerun may have remade: an evaluation row's :func:`row_inputs`; f^r's rollouts of π^a
-    (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); the set joining
-    them to the scripted ones and f^r trained on it: the datasets they were made from (a digest of each one's
-    ``.done``, unique to one collection). None for every other item: it is reused while its done file exists."""
+    (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); a set cut from
+    ``acting_40``, the set joining f^r's scripted rollouts to π^a's, and every model: the datasets they were made
+    from (a digest of each one's ``.done``, unique to one collection; a dataset collected again, to another size
+    say, remakes what was made from it). None for every other item (a dataset the run collects): it is reused
+    while its done file exists and holds the items the plan asks for."""
     data = out / "data" / item.task
     if item.stage == "eval":
         return row_inputs(out, item)
@@ -171,7 +173,9 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
         return {"models": {"acting": _model_digest(out / "models" / item.task / "acting")}}
     if item.stage == "collect" and item.kind == UNION_KIND:
         return {"datasets": {name: _digest(data / f"{name}.done") for name in UNION_PARTS}}
-    if item.stage == "train" and item.dataset in AFTER_ACTING:
+    if item.stage == "collect" and item.kind == "subset":
+        return {"datasets": {"acting_40": _digest(data / "acting_40.done")}}
+    if item.stage == "train" and item.dataset:
         return {"datasets": {item.dataset: _digest(data / f"{item.dataset}.done")}}
     return None
 
@@ -237,6 +241,8 @@ def is_done(out: Path, item: StageItem) -> bool:
     done = done_file(out, item)
     if not done.exists():
         return False
+    if item.stage == "collect" and _items_of(done) not in (None, item.count):
+        return False  # collected to another size (a task's keypoint_images, the preset): made again
     wanted = item_inputs(out, item)
     if wanted is None:
         return True
@@ -248,6 +254,15 @@ def is_done(out: Path, item: StageItem) -> bool:
     except (OSError, ValueError):
         return False
     return made is None or made == wanted
+
+
+def _items_of(done: Path) -> int | None:
+    """The items a dataset's ``.done`` says it holds; None where it does not say (or cannot be read)."""
+    try:
+        items = json.loads(done.read_text()).get("items")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return items if isinstance(items, int) else None
 
 
 def record_file(out: Path, item: StageItem) -> Path:

@@ -152,13 +152,25 @@ def subsets_for(
     return {k: n for k, n in acting_sets(demos).items() if k in used}
 
 
+def keypoint_images(task: str, preset: str = "quick") -> int:
+    """Image–keypoint pairs of f^k's set (``keypoint``): the task's
+    :attr:`~buds.taskspec.TaskSpec.keypoint_images` where it sets one, but in the paper preset, else the paper's
+    30 (:data:`DATASETS`)."""
+    own = task_class(task).keypoint_images
+    return own if own and preset != "paper" else DATASETS["keypoint"][1]
+
+
 def datasets_for(
-    task: str, methods: tuple[str, ...] = (), demos: tuple[int, ...] = (), rollouts: int | None = None
+    task: str,
+    methods: tuple[str, ...] = (),
+    demos: tuple[int, ...] = (),
+    rollouts: int | None = None,
+    preset: str = "quick",
 ) -> dict[str, tuple[str, int]]:
     """:data:`DATASETS` the models of :func:`models_for` train on, ``acting_40`` also when only a set cut from it
-    (:func:`subsets_for`) is; where f^r trains on :data:`MIXED`, the scripted ``restab`` set, then
-    :data:`ACTOR_ROLLOUTS` (kind ``restab``, :func:`actor_rollouts` of them) and :data:`MIXED` (kind
-    :data:`UNION_KIND`, the two together), last."""
+    (:func:`subsets_for`) is, f^k's of :func:`keypoint_images` in ``preset``; where f^r trains on :data:`MIXED`,
+    the scripted ``restab`` set, then :data:`ACTOR_ROLLOUTS` (kind ``restab``, :func:`actor_rollouts` of them) and
+    :data:`MIXED` (kind :data:`UNION_KIND`, the two together), last."""
     used = {dataset for _, dataset in models_for(task, methods, demos, rollouts).values()}
     cut = bool(subsets_for(task, methods, demos, rollouts))
     sets = {
@@ -166,6 +178,8 @@ def datasets_for(
         for k, v in DATASETS.items()
         if k in used or (k == "acting_40" and cut) or (k == "restab" and MIXED in used)
     }
+    if "keypoint" in sets:
+        sets["keypoint"] = ("keypoint", keypoint_images(task, preset))
     if MIXED in used:
         n = actor_rollouts(task, rollouts)
         sets[ACTOR_ROLLOUTS] = ("restab", n)

@@ -149,6 +149,11 @@ class PepperGrinder(Task):
     # At a constant rate f^k's validation error jumped between epochs and the last was saved: held-out in region
     # 0.92 / 0.97 -> 1.00 / 1.00 with a cosine decay (two seeds), BUDS 76.7 -> 100.0 % (20 trials).
     keypoint_lr_schedule = "cosine"
+    # After the yellow plate, f^k on the paper's 30 images pointed at the blue plate instead of the pink one on 3
+    # of 20 seeds; on 60 on none (BUDS 83.3 -> 95.0 %). With f^r on 20 rollouts of π^a too: 98.3 % (twenty-sixth
+    # and twenty-seventh passes, docs/learning.md).
+    keypoint_images = 60
+    restab_actor_rollouts = 20
     actor_space = "rpy"
     variants = ("train", "easy", "hard")
     max_steps = 360
