@@ -64,6 +64,18 @@ def test_restabilize_lag_within_tolerance_is_fine():
     assert attribute_failure(make(events, 0.66)) == "acting"
 
 
+def test_a_short_request_f_r_did_not_answer_is_missed():
+    # The oracle asks for 3 steps (Cut Vegetable's clear-blade window after a lift), then the actor moves on.
+    events = good_start() + acts(9, 10) + acts(19, 3, needed=True) + acts(22, 20)
+    assert attribute_failure(make(events, 0.33)) == "restabilize"
+    answered = good_start() + acts(9, 10) + acts(19, 3, needed=True) + acts(22, 2) + acts(24, 1, restab=True)
+    answered += [ev(25, "restabilize", success=True), ev(30, "stabilize", success=True, ann={"point_in_region": True})]
+    assert attribute_failure(make(answered + acts(31, 20), 0.66)) == "acting"  # 5 steps after: within tolerance
+    late = good_start() + acts(9, 10) + acts(19, 8, needed=True) + acts(27, 1, needed=True, restab=True)
+    late += [ev(28, "restabilize", success=True), ev(30, "stabilize", success=True, ann={"point_in_region": True})]
+    assert attribute_failure(make(late + acts(31, 20), 0.66)) == "restabilize"  # 8 steps late
+
+
 def test_restabilize_spurious():
     events = good_start() + acts(9, 10) + acts(19, 1, restab=True) + acts(20, 20)
     assert attribute_failure(make(events, 0.33)) == "restabilize"

@@ -2,11 +2,11 @@
 
 Labels (the paper's parts): ``stabilize_point`` (ŵ^s: the stabilizer held, or tried to hold, a point outside the
 valid region, or keypoints were refused until the episode ended), ``grasp`` (G: holds or actor grasps that caught
-nothing until the episode ended),
-``restabilize`` (f^r: a restabilize missed, the oracle asking for one for more than ``tolerance_steps`` acting
-steps, or a spurious one, fired with no oracle request within ``tolerance_steps``), ``acting`` (π^a: everything
-else that fell short), and ``error`` (no part: an exception ended the episode). A command refused by the loop's
-checks (:mod:`buds.runtime.guard`) is the fault of the part that produced it: the actor's action ``acting``, the
+nothing until the episode ended), ``restabilize`` (f^r: a restabilize missed, the oracle asking for one, for however
+few acting steps, and f^r not firing within ``tolerance_steps`` of the request's start; or a spurious one, fired
+with no oracle request within ``tolerance_steps``), ``acting`` (π^a: everything else that fell short), and
+``error`` (no part: an exception ended the episode). A command refused by the loop's checks
+(:mod:`buds.runtime.guard`) is the fault of the part that produced it: the actor's action ``acting``, the
 stabilizer's step or hold point ``stabilize_point``, an actor grasp point ``grasp``. The earliest fault in the
 episode names the failure; a full success has none (``None``). Logs without any hold (Monolithic) are
 ``stabilize_point`` when the stabilizer never held a valid point, else ``acting``.
@@ -45,27 +45,26 @@ def _hold_fault(e: dict, fatal: bool) -> str | None:
 
 
 def _restab_faults(events: list[dict], tolerance_steps: int) -> list[int]:
-    """Indices of events where f^r went wrong against the oracle."""
+    """Indices of events where f^r went wrong against the oracle: a request it missed (the first acting event of a
+    run of acting steps in which the oracle asks for a restabilize, however short, with no f^r firing within
+    ``tolerance_steps`` steps of the run's first; a request answered later than that is missed too), and a fire
+    that was spurious (no oracle request within ``tolerance_steps`` steps of it)."""
     needed = [(e["step"], bool(e.get("annotations", {}).get("restabilize_needed"))) for e in events]
+    fires = [e["step"] for e in events if e["state"] == "act" and e.get("restab")]
     faults = []
-    run_start, run_len = None, 0
+    in_request = False
     for i, e in enumerate(events):
-        if e["state"] != "act":
-            run_start, run_len = None, 0
-            continue
-        if e.get("restab"):
-            near = any(n for s, n in needed if abs(s - e["step"]) <= tolerance_steps)
-            if not near:
-                faults.append(i)
-            run_start, run_len = None, 0
-        elif needed[i][1]:
-            run_start = i if run_start is None else run_start
-            run_len += 1
-            if run_len == tolerance_steps + 1:
-                faults.append(run_start)
-        else:
-            run_start, run_len = None, 0
-    return faults
+        asks = e["state"] == "act" and needed[i][1]
+        if asks and not in_request and not any(abs(f - e["step"]) <= tolerance_steps for f in fires):
+            faults.append(i)  # a request f^r did not answer in time (a short one, before the actor moved on)
+        if (
+            e["state"] == "act"
+            and e.get("restab")
+            and not any(n for s, n in needed if abs(s - e["step"]) <= tolerance_steps)
+        ):
+            faults.append(i)  # spurious
+        in_request = asks
+    return sorted(faults)
 
 
 def attribute_failure(log: EpisodeLog | dict, tolerance_steps: int = 5) -> str | None:
