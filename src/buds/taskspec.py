@@ -60,8 +60,9 @@ class TaskSpec:
             whole multiple of the policy image size that reaches it (0: the policy size). A point model is only as
             precise as its camera's pixel: at 160×120 the overhead camera sees 7.6 mm per pixel, about half a
             marker's width; the paper's 640×480 camera saw 1.9 mm. See :meth:`keypoint_image_scale`.
-        keypoint_images: image–keypoint pairs in f^k's set in the quick and tiny presets (``0``: the paper's 30,
-            :data:`buds.pipeline.plan.DATASETS`; the paper preset always takes 30). Pepper Grinder sets 60: with 30,
+        keypoint_images: image–keypoint pairs in f^k's set, ``buds collect --kind keypoint``'s default and the
+            quick and tiny presets' (``0``: the paper's 30, :data:`buds.collection.DEFAULT_N`; the paper preset
+            always takes 30). Pepper Grinder sets 60: with 30,
             its f^k pointed at the blue plate instead of the pink one after the first restabilize on 3 of 20 seeds,
             with 60 on none (BUDS 83.3 -> 95.0 %, 20 trials; docs/learning.md, twenty-sixth pass).
         keypoint_colour_augment: the colour augmentation f^k trains with on this task

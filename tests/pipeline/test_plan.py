@@ -1,5 +1,7 @@
 """What ``buds reproduce`` builds per task, derived from the task registry."""
 
+from pathlib import Path
+
 import pytest
 
 from buds.errors import ConfigError, UnknownNameError
@@ -11,6 +13,31 @@ def test_a_task_whose_actor_never_grasps_gets_no_grasp_data_or_model():
     assert set(models_for("cut_vegetable")) == set(MODELS) - {"grasp"}  # everything else, acting included
     for task in set(benchmark_tasks()) - {"cut_vegetable", "pepper_grinder"}:
         assert datasets_for(task) == DATASETS and models_for(task) == MODELS, task
+
+
+def test_a_task_without_a_40_demo_row_trains_no_pi_a_on_40_demos():
+    from buds.collection import DEFAULT_N
+
+    assert "buds-40demo" not in {r.method for r in rows_for("pepper_grinder")}
+    assert set(models_for("pepper_grinder")) == set(MODELS) - {"acting_40"}
+    assert datasets_for("pepper_grinder")["acting_40"] == ("acting", 40)  # π^a's 20 demos are its first 20
+    assert "acting_40" in models_for("pepper_grinder", demos=(40,))  # the curve's 40-demo row loads it
+    # The sizes are the paper's, from the one table buds collect defaults to; acting_40 twice its demos.
+    assert {k: n for k, (_, n) in DATASETS.items() if k != "acting_40"} == {
+        k: n for k, n in DEFAULT_N.items() if k != "acting"
+    }
+    assert DATASETS["acting_40"][1] == 2 * DEFAULT_N["acting"] == 40
+
+
+def test_buds_collect_defaults_to_the_keypoint_set_buds_reproduce_collects():
+    from buds.collection import CollectConfig
+
+    def count(task, kind):
+        return CollectConfig(task=task, kind=kind, out="x.hdf5").count
+
+    assert count("pepper_grinder", "keypoint") == datasets_for("pepper_grinder")["keypoint"][1] == 60
+    assert count("marker_cap", "keypoint") == 30 and count("pepper_grinder", "grasp") == 30
+    assert CollectConfig(task="pepper_grinder", kind="keypoint", out="x.hdf5", n=7).count == 7
 
 
 def test_pepper_grinders_keypoint_set_is_60_images_but_in_the_paper_preset():
@@ -118,6 +145,26 @@ def test_a_task_whose_target_is_told_by_colour_trains_its_keypoint_model_without
     assert job("pepper_grinder").colour_augment == "paper"  # the plates are ground in order of colour
     assert job("marker_cap").colour_augment == "strong"
     assert job("pepper_grinder", overrides={"keypoint": {"colour_augment": "strong"}}).colour_augment == "strong"
+
+
+@pytest.mark.parametrize(
+    ("task", "preset", "overrides", "epochs"),
+    [
+        ("pepper_grinder", "quick", {}, 8),  # 60 images: half of quick's 16 epochs, the 30 images' steps
+        ("marker_cap", "quick", {}, 16),  # the paper's 30: the preset's
+        ("pepper_grinder", "paper", {}, 25),  # the paper preset trains on the paper's 30: its own 25
+        ("pepper_grinder", "quick", {"keypoint": {"epochs": 12}}, 12),  # asked for: as asked
+        ("pepper_grinder", "tiny", {}, 1),
+    ],
+)
+def test_f_k_on_a_tasks_own_keypoint_set_trains_as_many_steps_as_on_30_images(task, preset, overrides, epochs):
+    from buds.pipeline.items import train_items
+    from buds.pipeline.reproduce import ReproduceConfig, train_job_for
+    from buds.training import preset_config
+
+    c = ReproduceConfig(preset=preset, out=Path("unused"), overrides=overrides)
+    j = train_job_for(c, next(i for i in train_items(c, task) if i.name == "keypoint"))
+    assert preset_config(j.kind, j.preset, **j.overrides).epochs == epochs
 
 
 def test_a_tasks_acting_crops_reach_its_quick_bc_rnn_acting_policies_only(tmp_path, monkeypatch):

@@ -62,7 +62,6 @@ def test_reproduce_tiny_end_to_end_and_rerun_reuses_stages(tmp_path):
     # A rerun reuses every finished stage: nothing is collected, trained or evaluated again.
     stamp = (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime
     again = run(config)
-    assert again["wall_s"] < 30
     assert (out / "models" / "marker_cap" / "acting" / "model.safetensors").stat().st_mtime == stamp
     made = again["stages"]["train/marker_cap/acting"]
     assert made["reused"] and made["wall_s"] == stages["train/marker_cap/acting"]["wall_s"]  # the time when made
@@ -98,7 +97,8 @@ def test_reproduce_tiny_selects_pi_a_among_its_seeds_by_rollouts(tmp_path):
     assert "selection seeds 101000–101001" in report and f"{chosen} " in report
     assert results["stages"]["train/marker_cap/acting"]["wall_s"] > 0
     again = run(config)  # reused: neither trained nor selected again
-    assert again["stages"]["train/marker_cap/acting"]["reused"] and again["wall_s"] < 30
+    assert again["stages"]["train/marker_cap/acting"]["reused"]
+    assert [k for k, v in again["stages"].items() if k.count("/") == 2 and not v["reused"]] == []  # selection too
 
 
 def test_an_acting_model_trained_without_selection_is_not_overwritten(tmp_path):

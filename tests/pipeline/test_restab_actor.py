@@ -65,6 +65,13 @@ def test_f_r_on_pi_a_s_rollouts_trains_as_many_steps_as_on_the_scripted_set(pres
     assert train_job_for(config, item).overrides.get("epochs") == epochs
 
 
+@pytest.mark.parametrize(("preset", "rollouts", "sizes"), [("quick", None, (20, 20, 40)), ("tiny", 2, (2, 2, 4))])
+def test_the_union_is_planned_at_the_size_of_its_parts(preset, rollouts, sizes):
+    config = ReproduceConfig(tasks=("cut_vegetable",), preset=preset, restab_actor_rollouts=rollouts)
+    counts = {i.name: i.count for i in collect_items(config, "cut_vegetable")}
+    assert (counts["restab"], counts["restab_actor"], counts[MIXED]) == sizes  # a finished union is not remade
+
+
 def test_a_replaced_pi_a_makes_its_rollouts_the_union_and_f_r_stale_and_sets_them_aside(tmp_path):
     config = ReproduceConfig(tasks=("cut_vegetable",), out=tmp_path)
     data, models = tmp_path / "data" / "cut_vegetable", tmp_path / "models" / "cut_vegetable"
@@ -200,7 +207,7 @@ def test_reproduce_tiny_trains_f_r_on_the_selected_pi_a_s_rollouts(tmp_path, mon
     assert stages["collect/marker_cap/restab_actor"]["wall_s"] > 0 and stages["train/marker_cap/restab"]["wall_s"] > 0
     assert {r["method"] for r in results["rows"]} == {"buds"}
     again = run(config)  # every stage reused, the late ones too
-    assert again["stages"]["collect/marker_cap/restab_actor"]["reused"] and again["wall_s"] < 30
+    assert [k for k, v in again["stages"].items() if k.count("/") == 2 and not v["reused"]] == []
     # Another π^a in models/<task>/acting (the candidate not kept): its rollouts, the union and f^r are made
     # again from it, the old ones kept under stale/, and the row that loads them is evaluated again.
     other = next(c["candidate"] for c in record["candidates"] if c["candidate"] != record["chosen"])

@@ -97,3 +97,29 @@ def test_the_run_collects_the_keypoint_set_of_its_preset():
         return next(i.count for i in items if i.name == "keypoint")
 
     assert (images("quick"), images("paper"), images("tiny")) == (60, 30, 6)  # TaskSpec.keypoint_images
+
+
+def test_pi_a_s_selection_is_made_again_when_its_candidates_change(tmp_path, monkeypatch):
+    from buds.pipeline import reproduce
+    from buds.pipeline.plan import SELECT_KIND
+
+    config = ReproduceConfig(out=tmp_path, only_methods=("buds",), acting_seeds=2, progress=False)
+    items = train_items(config, "marker_cap")
+    select = next(i for i in items if i.kind == SELECT_KIND)
+    _models(tmp_path, ("keypoint", "grasp", "restab", "acting_seed0", "acting_seed1", "acting"))
+    for item in items:  # every training finished, and the selection made, with these inputs
+        done_file(tmp_path, item).write_text("{}")
+        inputs_file(tmp_path, item).write_text(json.dumps({"inputs": item_inputs(tmp_path, item)}))
+    assert set(item_inputs(tmp_path, select)["models"]) == {"acting_seed0", "acting_seed1"}
+    assert all(is_done(tmp_path, i) for i in items)
+    assert not is_done(tmp_path, next(i for i in train_items(ReproduceConfig(out=tmp_path, acting_seeds=3),
+                                                            "marker_cap") if i.kind == SELECT_KIND))  # fmt: skip
+    candidate = tmp_path / "models" / "marker_cap" / "acting_seed1"
+    (candidate / "model.safetensors").write_bytes(b"trained again")
+    assert not is_done(tmp_path, select) and is_done(tmp_path, items[0])
+    selected = []
+    monkeypatch.setattr(reproduce, "_select_acting", lambda config, item, progress: selected.append(item.name))
+    reproduce.train_stage(config, "marker_cap", {})  # no ConfigError: the old selection is set aside, not in the way
+    assert selected == ["acting"]
+    kept = tmp_path / "models" / "marker_cap" / "stale" / "acting.0"
+    assert (kept / "selection.json").exists() and (kept / "model.safetensors").read_bytes() == b"acting"

@@ -15,7 +15,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--task", required=True)
     p.add_argument("--kind", required=True, choices=KINDS)
-    p.add_argument("--n", type=count, default=None, help=f"items to record (default: the paper's: {DEFAULT_N})")
+    p.add_argument(
+        "--n",
+        type=count,
+        default=None,
+        help=f"items to record (default: the paper's: {DEFAULT_N}; keypoint: the task's own where it sets one, "
+        "as buds reproduce collects, e.g. 60 for pepper_grinder)",
+    )
     p.add_argument("--out", required=True, type=new_file, help="HDF5 file")
     existing = p.add_mutually_exclusive_group()
     existing.add_argument(

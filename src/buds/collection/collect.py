@@ -32,7 +32,21 @@ from buds.sim.env import BudsEnv, check_image_size  # noqa: F401  (BudsEnv: test
 from buds.taskspec import RANDOM_COLOURS
 
 KINDS = ("acting", "keypoint", "grasp", "restab", "stabilizer", "bimanual")
-DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}
+DEFAULT_N = {"acting": 20, "keypoint": 30, "grasp": 30, "restab": 20, "stabilizer": 20, "bimanual": 20}  # the paper's
+
+
+def default_count(task: str, kind: str) -> int:
+    """Items ``buds collect`` records of ``kind`` for ``task`` when no ``n`` is given: the paper's
+    (:data:`DEFAULT_N`), but f^k's images where the task sets its own
+    (:attr:`~buds.taskspec.TaskSpec.keypoint_images`: Pepper Grinder's 60), as ``buds reproduce`` collects."""
+    from buds.sim.task import task_class
+
+    if kind not in DEFAULT_N:
+        raise UnknownNameError("kind", kind, KINDS)
+    own = task_class(task).keypoint_images if kind == "keypoint" else 0
+    return own or DEFAULT_N[kind]
+
+
 MAX_ATTEMPT_FACTOR = 4  # give up after n * this many episodes
 RETRIES = 2  # reruns of an episode whose worker died
 
@@ -45,7 +59,8 @@ class CollectConfig:
         task, kind, out: task name, dataset kind (:data:`KINDS`), output HDF5 file.
         resume: ``out`` exists: add to it, from the next seed it has not used, until it holds ``n`` items.
         overwrite: ``out`` exists: replace it. Without either, an existing ``out`` is refused.
-        n: number of demos / images / rollouts (default: the paper's, :data:`DEFAULT_N`).
+        n: number of demos / images / rollouts (default: :func:`default_count`, the paper's but where a task
+            sets its own).
         variant, start: object variant and start condition (Jacket Zip).
         seed: first seed (default: the kind's block in :mod:`buds.seeds`).
         width, height: image size.
@@ -127,7 +142,7 @@ class CollectConfig:
 
     @property
     def count(self) -> int:
-        return self.n or DEFAULT_N[self.kind]
+        return self.n or default_count(self.task, self.kind)
 
     @property
     def first_seed(self) -> int:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from buds.pipeline.plan import (
     ACTOR_ROLLOUTS,
     AFTER_ACTING,
+    MIXED,
     SELECT_KIND,
     UNION_KIND,
     UNION_PARTS,
@@ -46,7 +47,7 @@ class StageItem:
         task: the task.
         name: the dataset name, model folder or evaluation row (``method__variant[__start]``).
         kind: the collection kind (``subset`` for an acting set cut from acting_40), training kind or method.
-        count: items to collect or trials to run; 0 for a model.
+        count: items to collect or trials to run; 0 for a model, π^a's candidates for its selection.
         row: the evaluation row (``eval`` items only).
         dataset: the dataset a model trains on (``train`` items only; empty for π^a's selection).
     """
@@ -78,10 +79,13 @@ def collect_items(config: ReproduceConfig, task: str, after_acting: bool | None 
     if after_acting is None:
         return collect_items(config, task, False) + collect_items(config, task, True)
     methods, demos, rollouts = config.only_methods, config.demos, config.restab_actor_rollouts
-    items = [
-        StageItem("collect", task, name, kind, dataset_size(config.preset, n))
+    sizes = {
+        name: (kind, dataset_size(config.preset, n))
         for name, (kind, n) in datasets_for(task, methods, demos, rollouts, config.preset).items()
-    ]
+    }
+    if MIXED in sizes:  # the union holds its parts, each at its own size (tiny: 2 + 2, not 22 // 10)
+        sizes[MIXED] = (UNION_KIND, sum(sizes[part][1] for part in UNION_PARTS))
+    items = [StageItem("collect", task, name, kind, n) for name, (kind, n) in sizes.items()]
     items += [
         StageItem("collect", task, name, "subset", dataset_size(config.preset, n))
         for name, n in subsets_for(task, methods, demos, rollouts).items()
@@ -109,7 +113,7 @@ def train_items(config: ReproduceConfig, task: str, after_acting: bool | None = 
             items += [
                 StageItem("train", task, c, kind, dataset=dataset) for c in acting_candidates(config.acting_seeds)
             ]
-            select.append(StageItem("train", task, name, SELECT_KIND))
+            select.append(StageItem("train", task, name, SELECT_KIND, config.acting_seeds))
         else:
             items.append(StageItem("train", task, name, kind, dataset=dataset))
     return items + select
@@ -164,7 +168,7 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
     (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); a set cut from
     ``acting_40``, the set joining f^r's scripted rollouts to π^a's, and every model: the datasets they were made
     from (a digest of each one's ``.done``, unique to one collection; a dataset collected again, to another size
-    say, remakes what was made from it). None for every other item (a dataset the run collects): it is reused
+    say, remakes what was made from it); π^a's selection: its candidates (``acting_seed<k>``). None for every other item (a dataset the run collects): it is reused
     while its done file exists and holds the items the plan asks for."""
     data = out / "data" / item.task
     if item.stage == "eval":
@@ -175,6 +179,9 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
         return {"datasets": {name: _digest(data / f"{name}.done") for name in UNION_PARTS}}
     if item.stage == "collect" and item.kind == "subset":
         return {"datasets": {"acting_40": _digest(data / "acting_40.done")}}
+    if item.stage == "train" and item.kind == SELECT_KIND:
+        folder = out / "models" / item.task
+        return {"models": {c: _model_digest(folder / c) for c in acting_candidates(item.count)}}
     if item.stage == "train" and item.dataset:
         return {"datasets": {item.dataset: _digest(data / f"{item.dataset}.done")}}
     return None

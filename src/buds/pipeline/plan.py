@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from buds.collection.collect import DEFAULT_N, default_count
 from buds.errors import ConfigError, UnknownNameError
 from buds.sim.task import task_class, task_names
 
@@ -28,14 +29,12 @@ def starts_of(task: str) -> tuple[str, ...]:
     return task_class(task).starts or ("",)
 
 
-# Dataset name -> (collection kind, n). ``acting`` is the first 20 demos of ``acting_40`` (:func:`acting_sets`).
+# Dataset name -> (collection kind, n): the paper's sizes (:data:`buds.collection.DEFAULT_N`), but ``acting_40``,
+# twice the paper's demos, of which ``acting`` is the first 20 (:func:`acting_sets`), and f^k's set, whose size
+# a task may set (:func:`keypoint_images`).
 DATASETS = {
-    "acting_40": ("acting", 40),
-    "keypoint": ("keypoint", 30),
-    "grasp": ("grasp", 30),
-    "restab": ("restab", 20),
-    "stabilizer": ("stabilizer", 20),
-    "bimanual": ("bimanual", 20),
+    "acting_40": ("acting", 2 * DEFAULT_N["acting"]),
+    **{kind: (kind, DEFAULT_N[kind]) for kind in ("keypoint", "grasp", "restab", "stabilizer", "bimanual")},
 }
 # Model folder -> (training kind, dataset name).
 MODELS = {
@@ -118,7 +117,9 @@ def models_for(
     with ``methods``, only the models those methods load (:func:`buds.evaluation.methods.model_parts`), and π^a
     too where f^r trains on its rollouts. ``demos`` adds π^a on the first N demos for each N (``acting_<N>``; 20
     and 40 are ``acting`` and ``acting_40``), with what the curve's rows (:func:`curve_rows`) load. With
-    :func:`actor_rollouts` (``rollouts`` overrides the task's) > 0, f^r trains on :data:`MIXED`."""
+    :func:`actor_rollouts` (``rollouts`` overrides the task's) > 0, f^r trains on :data:`MIXED`. Without
+    ``methods``, those of the task's rows (:func:`rows_for`): no π^a-40 where no row loads it (Pepper Grinder has
+    no Table 2 row)."""
     from buds.evaluation.methods import acting_part, demo_method
 
     models = {k: v for k, v in MODELS.items() if not (k == "grasp" and task_class(task).actor_pregrasped)}
@@ -126,12 +127,11 @@ def models_for(
         models["restab"] = ("restab", MIXED)
     for n in demos:
         models.setdefault(acting_part(n), ("acting", acting_part(n)))
-    if methods:
-        needed = {part for m in (*methods, *map(demo_method, demos)) for part in parts_loaded(m)}
-        if "restab" in needed and models["restab"][1] == MIXED:
-            needed.add("acting")  # f^r's set holds π^a's rollouts
-        models = {k: v for k, v in models.items() if k in needed}
-    return models
+    methods = methods or tuple(dict.fromkeys(r.method for r in rows_for(task)))
+    needed = {part for m in (*methods, *map(demo_method, demos)) for part in parts_loaded(m)}
+    if "restab" in needed and models["restab"][1] == MIXED:
+        needed.add("acting")  # f^r's set holds π^a's rollouts
+    return {k: v for k, v in models.items() if k in needed}
 
 
 def parts_loaded(method: str) -> tuple[str, ...]:
@@ -153,11 +153,20 @@ def subsets_for(
 
 
 def keypoint_images(task: str, preset: str = "quick") -> int:
-    """Image–keypoint pairs of f^k's set (``keypoint``): the task's
-    :attr:`~buds.taskspec.TaskSpec.keypoint_images` where it sets one, but in the paper preset, else the paper's
-    30 (:data:`DATASETS`)."""
-    own = task_class(task).keypoint_images
-    return own if own and preset != "paper" else DATASETS["keypoint"][1]
+    """Image–keypoint pairs of f^k's set (``keypoint``): what ``buds collect`` records for the task
+    (:func:`buds.collection.collect.default_count`: its :attr:`~buds.taskspec.TaskSpec.keypoint_images` where it
+    sets one), but in the paper preset, which takes the paper's 30 (:data:`DATASETS`)."""
+    return DATASETS["keypoint"][1] if preset == "paper" else default_count(task, "keypoint")
+
+
+def keypoint_epochs(epochs: int, task: str, preset: str = "quick") -> int:
+    """f^k's epochs on the task's keypoint set (:func:`keypoint_images`): as many gradient steps as ``epochs``
+    passes over the paper's 30 images, at least 1.
+
+    Pepper Grinder: 8 of quick's 16 on its 60 images. With them (``runs/pg4``, twenty-eighth pass) BUDS scored
+    96.7 and BUDS with the oracle f^r 100.0 (20 trials each, no trial lost at f^k) against 98.3 and 100.0 with 16
+    epochs, in 5.2 min of wall time instead of 10.7 CPU min."""
+    return max(1, round(epochs * DATASETS["keypoint"][1] / keypoint_images(task, preset)))
 
 
 def datasets_for(

@@ -62,6 +62,7 @@ from buds.pipeline.plan import (
     benchmark_tasks,
     candidate_seed,
     check_demos,
+    keypoint_epochs,
     mixed_epochs,
     models_for,
 )
@@ -284,7 +285,8 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
         "acting" if seed is not None else item.name
     ]
     policy = config.overrides.get(kind, {}).get("policy", DEFAULT_POLICY)
-    overrides = {**task_overrides(kind, item.task, preset, policy), **config.overrides.get(kind, {})}
+    given = config.overrides.get(kind, {})
+    overrides = {**task_overrides(kind, item.task, preset, policy), **given}
     if seed is not None:
         overrides["seed"] = overrides.get("seed", 0) + seed
     if config.preset == "tiny":
@@ -296,9 +298,12 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
             **({"augment_factor": 1, "width": 0.25} if kind in ("keypoint", "grasp", "restab") else {}),
             **overrides,
         }
-    if dataset == MIXED and "epochs" not in config.overrides.get(kind, {}):  # f^r: the scripted set's steps
+    elif "epochs" not in given:  # the steps of the paper's set sizes
         epochs = overrides.get("epochs", PRESET_VALUES[(kind, preset)]["epochs"])
-        overrides["epochs"] = mixed_epochs(epochs, item.task, config.restab_actor_rollouts)
+        if dataset == MIXED:  # f^r: the scripted set's steps
+            overrides["epochs"] = mixed_epochs(epochs, item.task, config.restab_actor_rollouts)
+        elif kind == "keypoint":  # f^k: the steps of 30 images
+            overrides["epochs"] = keypoint_epochs(epochs, item.task, config.preset)
     run_dir = config.out / "models" / item.task / item.name
     side_by_side = config.jobs > 1 or bool(config.ray)
     overrides |= {
@@ -330,7 +335,7 @@ def train_stage(
         if is_done(config.out, item):
             progress.reuse(item)
             continue
-        if item.kind != SELECT_KIND and done_file(config.out, item).exists():  # trained on older data
+        if done_file(config.out, item).exists():  # trained on older data, or selected among older candidates
             set_aside(config.out, item)
         (select if item.kind == SELECT_KIND else todo).append(item)
     for item in select:
@@ -389,6 +394,7 @@ def _select_acting(config: ReproduceConfig, item: StageItem, progress: PipelineP
     )
     times = clock.record()
     atomic_write_text(models / item.task / item.name / "wall_s.json", json.dumps(times))
+    atomic_write_text(inputs_file(config.out, item), json.dumps({"inputs": item_inputs(config.out, item)}))
     progress.finish(item, times["wall_s"])
     if config.progress:
         scores = ", ".join(f"{Path(c['candidate']).name} {100 * c['mean']:.0f} %" for c in record["candidates"])
