@@ -1,7 +1,5 @@
 """What ``buds reproduce`` builds per task, derived from the task registry."""
 
-from pathlib import Path
-
 import pytest
 
 from buds.errors import ConfigError, UnknownNameError
@@ -145,26 +143,6 @@ def test_a_task_whose_target_is_told_by_colour_trains_its_keypoint_model_without
     assert job("pepper_grinder").colour_augment == "paper"  # the plates are ground in order of colour
     assert job("marker_cap").colour_augment == "strong"
     assert job("pepper_grinder", overrides={"keypoint": {"colour_augment": "strong"}}).colour_augment == "strong"
-
-
-@pytest.mark.parametrize(
-    ("task", "preset", "overrides", "epochs"),
-    [
-        ("pepper_grinder", "quick", {}, 8),  # 60 images: half of quick's 16 epochs, the 30 images' steps
-        ("marker_cap", "quick", {}, 16),  # the paper's 30: the preset's
-        ("pepper_grinder", "paper", {}, 25),  # the paper preset trains on the paper's 30: its own 25
-        ("pepper_grinder", "quick", {"keypoint": {"epochs": 12}}, 12),  # asked for: as asked
-        ("pepper_grinder", "tiny", {}, 1),
-    ],
-)
-def test_f_k_on_a_tasks_own_keypoint_set_trains_as_many_steps_as_on_30_images(task, preset, overrides, epochs):
-    from buds.pipeline.items import train_items
-    from buds.pipeline.reproduce import ReproduceConfig, train_job_for
-    from buds.training import preset_config
-
-    c = ReproduceConfig(preset=preset, out=Path("unused"), overrides=overrides)
-    j = train_job_for(c, next(i for i in train_items(c, task) if i.name == "keypoint"))
-    assert preset_config(j.kind, j.preset, **j.overrides).epochs == epochs
 
 
 def test_a_tasks_acting_crops_reach_its_quick_bc_rnn_acting_policies_only(tmp_path, monkeypatch):

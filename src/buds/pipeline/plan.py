@@ -159,16 +159,6 @@ def keypoint_images(task: str, preset: str = "quick") -> int:
     return DATASETS["keypoint"][1] if preset == "paper" else default_count(task, "keypoint")
 
 
-def keypoint_epochs(epochs: int, task: str, preset: str = "quick") -> int:
-    """f^k's epochs on the task's keypoint set (:func:`keypoint_images`): as many gradient steps as ``epochs``
-    passes over the paper's 30 images, at least 1.
-
-    Pepper Grinder: 8 of quick's 16 on its 60 images. With them (``runs/pg4``, twenty-eighth pass) BUDS scored
-    96.7 and BUDS with the oracle f^r 100.0 (20 trials each, no trial lost at f^k) against 98.3 and 100.0 with 16
-    epochs, in 5.2 min of wall time instead of 10.7 CPU min."""
-    return max(1, round(epochs * DATASETS["keypoint"][1] / keypoint_images(task, preset)))
-
-
 def datasets_for(
     task: str,
     methods: tuple[str, ...] = (),

@@ -62,7 +62,6 @@ from buds.pipeline.plan import (
     benchmark_tasks,
     candidate_seed,
     check_demos,
-    keypoint_epochs,
     mixed_epochs,
     models_for,
 )
@@ -298,12 +297,9 @@ def train_job_for(config: ReproduceConfig, item: StageItem, files: dict[str, Pat
             **({"augment_factor": 1, "width": 0.25} if kind in ("keypoint", "grasp", "restab") else {}),
             **overrides,
         }
-    elif "epochs" not in given:  # the steps of the paper's set sizes
+    if dataset == MIXED and "epochs" not in given:  # f^r: the scripted set's steps
         epochs = overrides.get("epochs", PRESET_VALUES[(kind, preset)]["epochs"])
-        if dataset == MIXED:  # f^r: the scripted set's steps
-            overrides["epochs"] = mixed_epochs(epochs, item.task, config.restab_actor_rollouts)
-        elif kind == "keypoint":  # f^k: the steps of 30 images
-            overrides["epochs"] = keypoint_epochs(epochs, item.task, config.preset)
+        overrides["epochs"] = mixed_epochs(epochs, item.task, config.restab_actor_rollouts)
     run_dir = config.out / "models" / item.task / item.name
     side_by_side = config.jobs > 1 or bool(config.ray)
     overrides |= {
