@@ -42,7 +42,7 @@ def default_count(task: str, kind: str) -> int:
     from buds.sim.task import task_class
 
     if kind not in DEFAULT_N:
-        raise UnknownNameError("kind", kind, KINDS)
+        raise UnknownNameError("collection kind", kind, KINDS)
     own = task_class(task).keypoint_images if kind == "keypoint" else 0
     return own or DEFAULT_N[kind]
 

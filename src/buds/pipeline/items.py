@@ -168,8 +168,9 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
     (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); a set cut from
     ``acting_40``, the set joining f^r's scripted rollouts to π^a's, and every model: the datasets they were made
     from (a digest of each one's ``.done``, unique to one collection; a dataset collected again, to another size
-    say, remakes what was made from it); π^a's selection: its candidates (``acting_seed<k>``). None for every other item (a dataset the run collects): it is reused
-    while its done file exists and holds the items the plan asks for."""
+    say, remakes what was made from it); π^a's selection: its candidates (``acting_seed<k>``). None for every
+    other item (a dataset the run collects): it is reused while its done file exists and holds the items the plan
+    asks for."""
     data = out / "data" / item.task
     if item.stage == "eval":
         return row_inputs(out, item)
