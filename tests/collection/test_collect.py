@@ -152,7 +152,8 @@ def test_restab_rollouts_of_a_learned_actor_come_from_its_own_actions(tmp_path, 
     out = _collect(tmp_path, "restab", 2)
     summary = run(CollectConfig(task=TASK, kind="restab", out=out, n=3, actor=str(tmp_path / "acting"), resume=True,
                                 progress_bar=False))  # fmt: skip
-    assert summary["new_items"] == 2 and validate(out) == []  # a resume redoes the last seed, then one more
+    assert summary["new_items"] == 1 and summary["redone"] == 1  # a resume redoes the last seed, then one more
+    assert validate(out) == []
     assert len(acted) > 100 and "wrist_rgb" in acted[0]  # it acted, from the rendered observation
     assert len(np.unique(read_restab_set(out).episodes)) == 3
     with pytest.raises(ConfigError, match="restab rollouts only"):
@@ -261,7 +262,7 @@ def test_collect_cli_shows_a_bar_unless_no_progress(tmp_path, capsys):
     argv = ["collect", "--task", TASK, "--kind", "grasp", "--n", "1", "--size", "64x48"]
     assert main([*argv, "--out", str(tmp_path / "a.hdf5")]) == 0
     captured = capsys.readouterr()
-    assert "collect grasp marker_cap" in captured.err and "wrote 1 grasp items" in captured.out
+    assert "collect grasp marker_cap" in captured.err and "wrote 1 new grasp items" in captured.out
     assert main([*argv, "--out", str(tmp_path / "b.hdf5"), "--no-progress"]) == 0
     assert "collect grasp" not in capsys.readouterr().err
 

@@ -51,7 +51,8 @@ def test_an_unfinished_dataset_is_resumed_to_what_one_run_writes(one_keypoint_it
     resumed = _seeds(path)
     assert len(resumed) == 9 and resumed[: len(first)] == first
     done = json.loads((config.out / "data" / "marker_cap" / "keypoint.done").read_text())
-    assert done["items"] == 9 and done["new_items"] < 9  # the last seed's items redone, the others kept
+    assert done["items"] == 9 and done["new_items"] == 9 - len(first)  # beyond the items the stopped run left
+    assert done["redone"] == first.count(first[-1]) > 0  # the last seed's items recorded again, the others kept
 
     fresh = reproduce.ReproduceConfig(preset="tiny", out=tmp_path / "b", width=64, height=48, progress=False)
     assert _seeds(reproduce.collect_stage(fresh, "marker_cap")["keypoint"]) == resumed

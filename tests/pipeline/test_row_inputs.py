@@ -79,6 +79,7 @@ def test_a_model_and_a_cut_acting_set_are_stale_when_their_dataset_is_collected_
     for name, n in (("acting_40", 40), ("keypoint", 30)):
         (data / f"{name}.done").write_text(json.dumps({"items": n, "wall_s": 1.0}))
     cut = next(i for i in collect_items(config, "marker_cap") if i.name == "acting")
+    assert cut.dataset == "acting_40" and set(item_inputs(tmp_path, cut)["datasets"]) == {"acting_40"}
     keypoint = next(i for i in train_items(config, "marker_cap") if i.name == "keypoint")
     done_file(tmp_path, cut).write_text(json.dumps({"items": 20, "inputs": item_inputs(tmp_path, cut)}))
     done_file(tmp_path, keypoint).parent.mkdir(parents=True)
@@ -114,6 +115,8 @@ def test_pi_a_s_selection_is_made_again_when_its_candidates_change(tmp_path, mon
     assert all(is_done(tmp_path, i) for i in items)
     assert not is_done(tmp_path, next(i for i in train_items(ReproduceConfig(out=tmp_path, acting_seeds=3),
                                                             "marker_cap") if i.kind == SELECT_KIND))  # fmt: skip
+    fewer = ReproduceConfig(out=tmp_path, only_methods=("buds",), acting_seeds=2, selection_trials=5)
+    assert not is_done(tmp_path, next(i for i in train_items(fewer, "marker_cap") if i.kind == SELECT_KIND))
     candidate = tmp_path / "models" / "marker_cap" / "acting_seed1"
     (candidate / "model.safetensors").write_bytes(b"trained again")
     assert not is_done(tmp_path, select) and is_done(tmp_path, items[0])

@@ -95,8 +95,9 @@ def main(args: argparse.Namespace) -> int:
             progress_bar=not args.no_progress,
         )
     )
+    redone = f"; the last seed's {summary['redone']} recorded again" if summary["redone"] else ""
     print(
-        f"wrote {summary['new_items']} {args.kind} items to {summary['out']} "
-        f"({summary['items']} in all, from {summary['episodes']} episodes)"
+        f"wrote {summary['new_items']} new {args.kind} items to {summary['out']} "
+        f"({summary['items']} in all, from {summary['episodes']} episodes{redone})"
     )
     return 0

@@ -181,12 +181,12 @@ def _collect(config: CollectConfig, out: Path) -> dict:
     from buds.data.restab import RestabSetWriter
 
     plan = episode_plan(config)
-    made, seed = _existing(config, out, plan.meta)
+    made, seed, stored = _existing(config, out, plan.meta)
     first = max(0, seed - config.first_seed)  # as an uninterrupted run: variants and late restabs cycle by it
     limit = config.count * MAX_ATTEMPT_FACTOR + 10
-    already, episodes = made, first
+    kept, episodes = made, first
     if made >= config.count:
-        return _summary(config, out, made, already, episodes)
+        return _summary(config, out, made, stored, kept, episodes)
     if config.kind in ("acting", "stabilizer", "bimanual"):
         writer = EpisodeWriter(out, plan.meta)
     elif config.kind == "restab":
@@ -228,7 +228,7 @@ def _collect(config: CollectConfig, out: Path) -> dict:
         bar.close()
         if hasattr(writer, "close"):
             writer.close()
-    return _summary(config, out, made, already, episodes)
+    return _summary(config, out, made, stored, kept, episodes)
 
 
 def _replay(writer, items: list[Item]) -> int:
@@ -239,12 +239,15 @@ def _replay(writer, items: list[Item]) -> int:
     return len(items)
 
 
-def _summary(config: CollectConfig, out: Path, made: int, already: int, episodes: int) -> dict:
+def _summary(config: CollectConfig, out: Path, made: int, stored: int, kept: int, episodes: int) -> dict:
+    """``items`` the file holds now; ``new_items`` beyond the ``stored`` ones it held before; ``redone`` those of
+    its last seed that a resume dropped and recorded again (``stored - kept``)."""
     return {
         "task": config.task,
         "kind": config.kind,
         "items": made,
-        "new_items": made - already,
+        "new_items": max(0, made - stored),
+        "redone": stored - kept,
         "episodes": episodes,
         "out": str(out),
     }
@@ -269,17 +272,18 @@ def env_args_of(path: Path) -> dict:
             return {}
 
 
-def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
-    """(items kept in ``out``, the seed to go on from) after applying ``config``'s resume / overwrite rule.
+def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int, int]:
+    """(items kept in ``out``, the seed to go on from, items it held before) after applying ``config``'s resume /
+    overwrite rule.
 
     A resume redoes the last seed in the file (its items were possibly cut short by a kill or by the previous
     ``n``), so a collection resumed any number of times holds what one uninterrupted run would have.
     """
     if not out.exists():
-        return 0, config.first_seed
+        return 0, config.first_seed, 0
     if config.overwrite:
         out.unlink()
-        return 0, config.first_seed
+        return 0, config.first_seed, 0
     from buds.data.h5append import drop_units, open_dataset
 
     prefix, seed_attr = _ITEM[config.kind]
@@ -303,9 +307,9 @@ def _existing(config: CollectConfig, out: Path, meta: dict) -> tuple[int, int]:
     if min(seeds, default=0) < 0:
         raise ConfigError(f"{out}: cannot resume, some items carry no seed (not written by `buds collect`)")
     if not seeds:
-        return 0, config.first_seed
+        return 0, config.first_seed, 0
     if len(seeds) >= config.count:
-        return len(seeds), seeds[-1] + 1
+        return len(seeds), seeds[-1] + 1, len(seeds)
     keep = seeds.index(seeds[-1])  # items come in seed order: the last seed's are the trailing ones
     drop_units(out, prefix, keep)
-    return keep, seeds[-1]
+    return keep, seeds[-1], len(seeds)

@@ -15,6 +15,7 @@ from buds.pipeline.plan import (
     AFTER_ACTING,
     MIXED,
     SELECT_KIND,
+    SUBSET_SOURCE,
     UNION_KIND,
     UNION_PARTS,
     Row,
@@ -49,7 +50,8 @@ class StageItem:
         kind: the collection kind (``subset`` for an acting set cut from acting_40), training kind or method.
         count: items to collect or trials to run; 0 for a model, π^a's candidates for its selection.
         row: the evaluation row (``eval`` items only).
-        dataset: the dataset a model trains on (``train`` items only; empty for π^a's selection).
+        dataset: the dataset a model trains on, or a ``subset`` is cut from (empty for π^a's selection).
+        trials: BUDS trials per candidate of π^a's selection (``select`` items only).
     """
 
     stage: str
@@ -59,6 +61,7 @@ class StageItem:
     count: int = 0
     row: Row | None = None
     dataset: str = ""
+    trials: int = 0
 
     @property
     def key(self) -> str:
@@ -87,7 +90,7 @@ def collect_items(config: ReproduceConfig, task: str, after_acting: bool | None 
         sizes[MIXED] = (UNION_KIND, sum(sizes[part][1] for part in UNION_PARTS))
     items = [StageItem("collect", task, name, kind, n) for name, (kind, n) in sizes.items()]
     items += [
-        StageItem("collect", task, name, "subset", dataset_size(config.preset, n))
+        StageItem("collect", task, name, "subset", dataset_size(config.preset, n), dataset=SUBSET_SOURCE)
         for name, n in subsets_for(task, methods, demos, rollouts).items()
     ]
     return [i for i in items if (i.name in AFTER_ACTING) == after_acting]
@@ -113,7 +116,9 @@ def train_items(config: ReproduceConfig, task: str, after_acting: bool | None = 
             items += [
                 StageItem("train", task, c, kind, dataset=dataset) for c in acting_candidates(config.acting_seeds)
             ]
-            select.append(StageItem("train", task, name, SELECT_KIND, config.acting_seeds))
+            select.append(
+                StageItem("train", task, name, SELECT_KIND, config.acting_seeds, trials=config.n_selection_trials)
+            )
         else:
             items.append(StageItem("train", task, name, kind, dataset=dataset))
     return items + select
@@ -168,7 +173,8 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
     (:data:`~buds.pipeline.plan.ACTOR_ROLLOUTS`): the π^a that acted (``models/<task>/acting``); a set cut from
     ``acting_40``, the set joining f^r's scripted rollouts to π^a's, and every model: the datasets they were made
     from (a digest of each one's ``.done``, unique to one collection; a dataset collected again, to another size
-    say, remakes what was made from it); π^a's selection: its candidates (``acting_seed<k>``). None for every
+    say, remakes what was made from it); π^a's selection: its candidates (``acting_seed<k>``) and its trials per
+    candidate (a selection from before they were stored is made again). None for every
     other item (a dataset the run collects): it is reused while its done file exists and holds the items the plan
     asks for."""
     data = out / "data" / item.task
@@ -178,12 +184,10 @@ def item_inputs(out: Path, item: StageItem) -> dict | None:
         return {"models": {"acting": _model_digest(out / "models" / item.task / "acting")}}
     if item.stage == "collect" and item.kind == UNION_KIND:
         return {"datasets": {name: _digest(data / f"{name}.done") for name in UNION_PARTS}}
-    if item.stage == "collect" and item.kind == "subset":
-        return {"datasets": {"acting_40": _digest(data / "acting_40.done")}}
     if item.stage == "train" and item.kind == SELECT_KIND:
         folder = out / "models" / item.task
-        return {"models": {c: _model_digest(folder / c) for c in acting_candidates(item.count)}}
-    if item.stage == "train" and item.dataset:
+        return {"models": {c: _model_digest(folder / c) for c in acting_candidates(item.count)}, "trials": item.trials}
+    if item.dataset:  # a set cut from another, or a model
         return {"datasets": {item.dataset: _digest(data / f"{item.dataset}.done")}}
     return None
 

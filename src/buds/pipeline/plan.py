@@ -36,6 +36,7 @@ DATASETS = {
     "acting_40": ("acting", 2 * DEFAULT_N["acting"]),
     **{kind: (kind, DEFAULT_N[kind]) for kind in ("keypoint", "grasp", "restab", "stabilizer", "bimanual")},
 }
+SUBSET_SOURCE = "acting_40"  # the set the acting sets of :func:`acting_sets` are its first demos of
 # Model folder -> (training kind, dataset name).
 MODELS = {
     "keypoint": ("keypoint", "keypoint"),

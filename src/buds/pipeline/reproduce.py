@@ -226,8 +226,8 @@ def collect_stage(
         clock = Clock()
         if item.kind == "subset":  # the first demos of acting_40 (acting, acting_<N>): no collection of its own
             path.unlink(missing_ok=True)  # derived: rewritten from acting_40, which is kept
-            n = write_first_episodes(files["acting_40"], path, item.count)
-            summary = {"items": n, "from": "acting_40"}
+            n = write_first_episodes(files[item.dataset], path, item.count)
+            summary = {"items": n, "from": item.dataset}
         elif item.kind == UNION_KIND:  # f^r's scripted rollouts and π^a's, in one set
             parts = [folder / f"{name}.hdf5" for name in UNION_PARTS]
             summary = {"items": write_restab_union(parts, path), "from": [p.stem for p in parts]}
