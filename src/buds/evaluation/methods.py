@@ -42,7 +42,6 @@ import numpy as np
 
 from buds.errors import CheckpointError, UnknownNameError
 from buds.policy.base import Components, Policy
-from buds.policy.learned import load_bc_policy, load_point_model, load_restab
 from buds.policy.oracle import (
     ExpertActing,
     OracleArrival,
@@ -220,6 +219,8 @@ def load_method(name: str, models_dir: str | Path | None, task: Task, loop_confi
         )
     if ABLATIONS.get(name) == "acting":  # the expert keeps its state across a restabilize
         loop_config = replace(loop_config, reset_after_restab=False)
+    from buds.policy.learned import load_bc_policy, load_point_model, load_restab  # torch, once a model loads
+
     learned: dict[str, object] = {}
     if name == "monolithic":
         learned["monolithic"] = load_bc_policy(root / "monolithic", (14,))

@@ -4,6 +4,8 @@ The policy roles (``acting``, ``bc-stabilizer``, ``monolithic``) train the algor
 names in the registry (:mod:`buds.training.registry`).
 """
 
+from typing import TYPE_CHECKING
+
 from buds.training.config import (
     KINDS,
     POLICY_KINDS,
@@ -15,12 +17,27 @@ from buds.training.config import (
     TrainConfig,
     preset_config,
 )
-from buds.training.load import load_model
-from buds.training.loop import TrainResult
-from buds.training.registry import PolicySpec, get_policy, policy_names, register_policy
+
+if TYPE_CHECKING:
+    from buds.training.loop import TrainResult
+
+# Imported on first use (PEP 562), so that the configs load without torch (``buds --help``, ``buds train --help``).
+_LAZY = {
+    "load_model": "buds.training.load",
+    "TrainResult": "buds.training.loop",
+    **{name: "buds.training.registry" for name in ("PolicySpec", "get_policy", "policy_names", "register_policy")},
+}
 
 
-def run(config: TrainConfig) -> TrainResult:
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'buds.training' has no attribute {name!r}")
+
+
+def run(config: TrainConfig) -> "TrainResult":
     """Train the kind named by ``config.kind``: the kind's own ``run``, or the registered policy's ``train``.
 
     Raises:
@@ -31,6 +48,8 @@ def run(config: TrainConfig) -> TrainResult:
 
     require_valid(config.data)
     if isinstance(config, PolicyTrainConfig):
+        from buds.training.registry import get_policy
+
         return get_policy(config.policy).train(config)
     if config.kind in ("keypoint", "grasp"):
         from buds.training.keypoint import run as run_kind
