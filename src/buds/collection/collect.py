@@ -246,7 +246,7 @@ def _summary(config: CollectConfig, out: Path, made: int, stored: int, kept: int
         "task": config.task,
         "kind": config.kind,
         "items": made,
-        "new_items": max(0, made - stored),
+        "new_items": made - stored,
         "redone": stored - kept,
         "episodes": episodes,
         "out": str(out),

@@ -36,7 +36,7 @@ DATASETS = {
     "acting_40": ("acting", 2 * DEFAULT_N["acting"]),
     **{kind: (kind, DEFAULT_N[kind]) for kind in ("keypoint", "grasp", "restab", "stabilizer", "bimanual")},
 }
-SUBSET_SOURCE = "acting_40"  # the set the acting sets of :func:`acting_sets` are its first demos of
+SUBSET_SOURCE = "acting_40"  # the acting sets of :func:`acting_sets` are its first demos
 # Model folder -> (training kind, dataset name).
 MODELS = {
     "keypoint": ("keypoint", "keypoint"),
@@ -93,7 +93,7 @@ def candidate_seed(name: str) -> int | None:
 def check_demos(demos: tuple[int, ...]) -> tuple[int, ...]:
     """``demos`` (the numbers of demonstrations of the data-efficiency curve) sorted, each once; an error unless
     each is a whole number from 1 to 40, as π^a trains on the first N demos of ``acting_40``."""
-    full = DATASETS["acting_40"][1]
+    full = DATASETS[SUBSET_SOURCE][1]
     bad = [n for n in demos if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= full]
     if bad:
         raise ConfigError(
@@ -108,7 +108,7 @@ def acting_sets(demos: tuple[int, ...] = ()) -> dict[str, int]:
     ``acting`` (the paper's 20) and ``acting_<N>`` for each N of ``demos`` but 20 and 40."""
     from buds.evaluation.methods import ACTING_DEMOS, acting_part
 
-    return {acting_part(n): n for n in (ACTING_DEMOS, *demos) if n != DATASETS["acting_40"][1]}
+    return {acting_part(n): n for n in (ACTING_DEMOS, *demos) if n != DATASETS[SUBSET_SOURCE][1]}
 
 
 def models_for(
@@ -176,7 +176,7 @@ def datasets_for(
     sets = {
         k: v
         for k, v in DATASETS.items()
-        if k in used or (k == "acting_40" and cut) or (k == "restab" and MIXED in used)
+        if k in used or (k == SUBSET_SOURCE and cut) or (k == "restab" and MIXED in used)
     }
     if "keypoint" in sets:
         sets["keypoint"] = ("keypoint", keypoint_images(task, preset))
